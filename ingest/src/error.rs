@@ -1,0 +1,337 @@
+//! One error enum for every reader, each variant carrying the file and position.
+
+use std::path::{Path, PathBuf};
+
+/// Why an export or sidecar could not be read. Every variant names the file; positions are
+/// 1-based lines and columns of the file as a text editor shows them (columns count
+/// characters, a byte-order mark is not counted). Where a CSV field is concerned, its
+/// 1-based field number and header text are named as well.
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    /// The file could not be read at all.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file that could not be read.
+        path: PathBuf,
+        /// The operating-system error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The sidecar is not valid TOML or violates the schema.
+    #[error("{path}: invalid trial metadata: {message}")]
+    Sidecar {
+        /// The sidecar file.
+        path: PathBuf,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// The export is empty (or holds only whitespace and a byte-order mark).
+    #[error(
+        "{path}: the file is empty; expected a WINanalyze CSV export with a header row and data rows"
+    )]
+    Empty {
+        /// The export.
+        path: PathBuf,
+    },
+    /// The export is not valid UTF-8 text.
+    #[error(
+        "{path}:{line}:{column}: invalid UTF-8 (byte offset {byte_offset}); expected UTF-8 text{hint}"
+    )]
+    NotUtf8 {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line of the first invalid byte.
+        line: usize,
+        /// 1-based character column of the first invalid byte.
+        column: usize,
+        /// 0-based byte offset of the first invalid byte in the file.
+        byte_offset: usize,
+        /// Extra advice, e.g. for UTF-16 or Latin-1 exports (may be empty).
+        hint: &'static str,
+    },
+    /// No line of the file looks like a header row.
+    #[error(
+        "{path}: no header row in the first {lines_scanned} lines; expected a row of column names \
+         separated by `;`, tab or `,` with a time column (`Time [s]`) or a frame column (`Frame`) \
+         and coordinate columns `<name> X [unit]`, `<name> Y [unit]`"
+    )]
+    NoHeader {
+        /// The export.
+        path: PathBuf,
+        /// How many non-blank lines were searched.
+        lines_scanned: usize,
+    },
+    /// Two header columns have the same role (the same point's X or Y, or time, or frame).
+    #[error(
+        "{path}:{line}:{column}: field {field} `{header}` duplicates the {what} column of field \
+         {first_field}; expected exactly one {what} column"
+    )]
+    DuplicateColumn {
+        /// The export.
+        path: PathBuf,
+        /// 1-based header line.
+        line: usize,
+        /// 1-based character column of the duplicate.
+        column: usize,
+        /// 1-based field number of the duplicate.
+        field: usize,
+        /// 1-based field number of the first column with that role.
+        first_field: usize,
+        /// The duplicate's header text.
+        header: String,
+        /// The role, e.g. "`Head` X", "time", "frame".
+        what: String,
+    },
+    /// A point has an X column but no Y column, or vice versa.
+    #[error(
+        "{path}:{line}:{column}: point `{point}` has a {found} column (field {field} `{header}`) \
+         but no {missing} column; expected both `{point} X` and `{point} Y`"
+    )]
+    UnpairedCoordinate {
+        /// The export.
+        path: PathBuf,
+        /// 1-based header line.
+        line: usize,
+        /// 1-based character column of the column that is present.
+        column: usize,
+        /// 1-based field number of the column that is present.
+        field: usize,
+        /// Header text of the column that is present.
+        header: String,
+        /// The point's name.
+        point: String,
+        /// The axis that is present (`X` or `Y`).
+        found: char,
+        /// The axis that is missing (`Y` or `X`).
+        missing: char,
+    },
+    /// A cell that must hold a number does not.
+    #[error(
+        "{path}:{line}:{column}: field {field} `{header}`: expected {expected}, found `{text}`"
+    )]
+    InvalidCell {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based character column where the cell starts.
+        column: usize,
+        /// 1-based field number.
+        field: usize,
+        /// Header text of the column.
+        header: String,
+        /// The cell as written (trimmed, without quotes).
+        text: String,
+        /// What the cell should have held.
+        expected: String,
+    },
+    /// A metadata line (`Key: value` above the header) has a value that cannot be used.
+    #[error("{path}:{line}:{column}: metadata `{key}`: expected {expected}, found `{value}`")]
+    InvalidMetadata {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based character column of the value.
+        column: usize,
+        /// The key as written.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// What the value should have been.
+        expected: String,
+    },
+    /// A data row has a different number of fields than the header.
+    #[error(
+        "{path}:{line}: the row has {found} fields; expected {expected} fields like the header \
+         at line {header_line} (trailing empty fields are allowed)"
+    )]
+    RowLength {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line of the row.
+        line: usize,
+        /// Number of fields found (trailing empty fields not counted when there are too many).
+        found: usize,
+        /// Number of fields of the header.
+        expected: usize,
+        /// 1-based header line.
+        header_line: usize,
+    },
+    /// Time (or frame number) does not strictly increase from one row to the next.
+    #[error(
+        "{path}:{line}:{column}: {what} {found} is not greater than {previous} at line \
+         {previous_line}; expected strictly increasing {what} values"
+    )]
+    NotIncreasing {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line of the offending row.
+        line: usize,
+        /// 1-based character column of the offending cell.
+        column: usize,
+        /// 1-based line of the previous data row.
+        previous_line: usize,
+        /// `time` or `frame number`.
+        what: &'static str,
+        /// The previous value as written.
+        previous: String,
+        /// The offending value as written.
+        found: String,
+    },
+    /// A unit (in header brackets, the unit row or a `Unit:` line) is not supported.
+    #[error(
+        "{path}:{line}:{column}: unknown unit `{unit}` for {what}; expected one of {supported}"
+    )]
+    UnknownUnit {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based character column of the unit text.
+        column: usize,
+        /// The unit as written.
+        unit: String,
+        /// Which column or line it belongs to.
+        what: String,
+        /// The supported units.
+        supported: &'static str,
+    },
+    /// Two sources give different units for the same column or point.
+    #[error(
+        "{path}:{line}:{column}: {what} is given in `{first}` and in `{second}`; expected one unit"
+    )]
+    UnitConflict {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line of the second unit.
+        line: usize,
+        /// 1-based character column of the second unit.
+        column: usize,
+        /// The column or point concerned.
+        what: String,
+        /// The first unit.
+        first: String,
+        /// The conflicting unit.
+        second: String,
+    },
+    /// Coordinates are in pixels but no scale is known.
+    #[error(
+        "{path}: the coordinates of {points} are in pixels; expected `calibration.metres_per_unit` \
+         (metres per pixel) in the sidecar {}",
+        sidecar_note(.sidecar.as_deref())
+    )]
+    PixelsWithoutCalibration {
+        /// The export.
+        path: PathBuf,
+        /// The sidecar that was used, if any.
+        sidecar: Option<PathBuf>,
+        /// The pixel points, comma separated.
+        points: String,
+    },
+    /// Coordinates have no unit at all and no scale is known.
+    #[error(
+        "{path}: no length unit for {points}; expected a unit in the header (`{example} X [mm]`), a \
+         unit row, a `Unit: mm` line above the header, or `calibration.metres_per_unit` in the \
+         sidecar {}",
+        sidecar_note(.sidecar.as_deref())
+    )]
+    MissingUnit {
+        /// The export.
+        path: PathBuf,
+        /// The sidecar that was used, if any.
+        sidecar: Option<PathBuf>,
+        /// The points without unit, comma separated.
+        points: String,
+        /// One point name for the example.
+        example: String,
+    },
+    /// A marker listed in the sidecar is not a point of the export.
+    #[error(
+        "{sidecar}: marker `{marker}` listed in `markers` is not a point of {path}; expected one \
+         of the points present: {present}"
+    )]
+    UnknownMarker {
+        /// The export.
+        path: PathBuf,
+        /// The sidecar listing the marker.
+        sidecar: PathBuf,
+        /// The missing marker.
+        marker: String,
+        /// The points of the export, comma separated.
+        present: String,
+    },
+    /// Fewer than three markers would remain.
+    #[error(
+        "{path}: only {found} marker(s) ({names}); expected at least 3 points with X and Y columns"
+    )]
+    TooFewMarkers {
+        /// The export.
+        path: PathBuf,
+        /// How many markers there are.
+        found: usize,
+        /// Their names, comma separated.
+        names: String,
+    },
+    /// The header is not followed by any data row.
+    #[error(
+        "{path}: no data rows after the header at line {header_line}; expected at least one row of numbers"
+    )]
+    NoDataRows {
+        /// The export.
+        path: PathBuf,
+        /// 1-based header line.
+        header_line: usize,
+    },
+    /// Neither a time column nor a frame rate is available.
+    #[error(
+        "{path}: cannot compute time: the header (line {header_line}) has no time column, the \
+         export has no `Frame rate:` line above the header, and the sidecar {} has no \
+         `frame_rate_hz`; expected one of them (e.g. `frame_rate_hz = 100`)",
+        sidecar_note(.sidecar.as_deref())
+    )]
+    MissingTime {
+        /// The export.
+        path: PathBuf,
+        /// 1-based header line.
+        header_line: usize,
+        /// The sidecar that was used, if any.
+        sidecar: Option<PathBuf>,
+    },
+}
+
+/// How an optional sidecar is named in messages.
+fn sidecar_note(sidecar: Option<&Path>) -> String {
+    match sidecar {
+        Some(path) => format!("`{}`", path.display()),
+        None => "(none found: expected `<export stem>.toml` or `trial.toml` next to the export)"
+            .to_owned(),
+    }
+}
+
+impl IngestError {
+    /// The file the error is about (the export, or the sidecar for sidecar errors).
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::UnknownMarker { sidecar, .. } => sidecar,
+            Self::Io { path, .. }
+            | Self::Sidecar { path, .. }
+            | Self::Empty { path }
+            | Self::NotUtf8 { path, .. }
+            | Self::NoHeader { path, .. }
+            | Self::DuplicateColumn { path, .. }
+            | Self::UnpairedCoordinate { path, .. }
+            | Self::InvalidCell { path, .. }
+            | Self::InvalidMetadata { path, .. }
+            | Self::RowLength { path, .. }
+            | Self::NotIncreasing { path, .. }
+            | Self::UnknownUnit { path, .. }
+            | Self::UnitConflict { path, .. }
+            | Self::PixelsWithoutCalibration { path, .. }
+            | Self::MissingUnit { path, .. }
+            | Self::TooFewMarkers { path, .. }
+            | Self::NoDataRows { path, .. }
+            | Self::MissingTime { path, .. } => path,
+        }
+    }
+}

@@ -1,0 +1,268 @@
+//! A human-readable summary of an export, for `peristalsis inspect`.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::IngestError;
+use crate::load::{LoadedTrial, mean, median, resolve_meta, trial_from_export};
+use crate::winanalyze::{Dialect, Unit, WinAnalyzeExport, read_winanalyze_file};
+
+/// Where the reported frame rate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum FrameRateSource {
+    /// `frame_rate_hz` in the sidecar.
+    Sidecar,
+    /// The export's `Frame rate:` line.
+    Export,
+    /// Estimated from the median step of the time column.
+    TimeColumn,
+}
+
+impl fmt::Display for FrameRateSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            FrameRateSource::Sidecar => "sidecar frame_rate_hz",
+            FrameRateSource::Export => "export `Frame rate:` line",
+            FrameRateSource::TimeColumn => "median step of the time column",
+        })
+    }
+}
+
+/// Per-marker summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MarkerReport {
+    /// Marker name.
+    pub name: String,
+    /// Length unit in the export.
+    pub unit: Option<Unit>,
+    /// Frames where both x and y are present.
+    pub valid_frames: usize,
+    /// Frames where x or y is missing.
+    pub gap_frames: usize,
+    /// Longest run of consecutive gap frames.
+    pub longest_gap_frames: usize,
+    /// Mean calibrated x, metres (`None` if no x at all).
+    pub mean_x_m: Option<f64>,
+}
+
+/// What `peristalsis inspect` prints: dialect, markers, frames, rate, units, gaps.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InspectReport {
+    /// The export.
+    pub source: PathBuf,
+    /// The sidecar used, if any.
+    pub meta_source: Option<PathBuf>,
+    /// Trial id.
+    pub trial: String,
+    /// Detected dialect (with metadata lines).
+    pub dialect: Dialect,
+    /// Whether time comes from a time column (else from frame numbers and the frame rate).
+    pub has_time_column: bool,
+    /// Whether the export has a frame column.
+    pub has_frame_column: bool,
+    /// Number of frames.
+    pub n_frames: usize,
+    /// First and last frame number.
+    pub frame_range: (u32, u32),
+    /// Time of the last frame, seconds from the first.
+    pub duration_s: f64,
+    /// Frame rate in Hz, if known or estimable.
+    pub frame_rate_hz: Option<f64>,
+    /// Where `frame_rate_hz` comes from.
+    pub frame_rate_source: Option<FrameRateSource>,
+    /// Markers head first.
+    pub markers: Vec<MarkerReport>,
+    /// Points of the export not used as markers.
+    pub dropped_points: Vec<String>,
+    /// Extra columns (header names without unit).
+    pub extras: Vec<String>,
+    /// Warnings of reading and loading.
+    pub warnings: Vec<String>,
+}
+
+/// Count of gap frames and the longest run of them.
+fn gaps(x: &[Option<f64>], y: &[Option<f64>]) -> (usize, usize) {
+    let mut count = 0;
+    let mut run = 0;
+    let mut longest = 0;
+    for (a, b) in x.iter().zip(y) {
+        if a.is_none() || b.is_none() {
+            count += 1;
+            run += 1;
+            longest = longest.max(run);
+        } else {
+            run = 0;
+        }
+    }
+    (count, longest)
+}
+
+impl InspectReport {
+    /// Builds the report from a loaded trial and the raw export it came from.
+    pub fn new(trial: &LoadedTrial, raw: &WinAnalyzeExport) -> Self {
+        let tracks = &trial.tracks;
+        let markers = tracks
+            .markers
+            .iter()
+            .zip(tracks.x_m.iter().zip(&tracks.y_m))
+            .map(|(name, (x, y))| {
+                let (gap_frames, longest_gap_frames) = gaps(x, y);
+                MarkerReport {
+                    name: name.clone(),
+                    unit: raw.point(name).and_then(|p| p.unit),
+                    valid_frames: tracks.n_frames() - gap_frames,
+                    gap_frames,
+                    longest_gap_frames,
+                    mean_x_m: mean(x.iter().flatten().copied()),
+                }
+            })
+            .collect();
+        let (frame_rate_hz, frame_rate_source) = if let Some(r) = trial.meta.frame_rate_hz {
+            (Some(r), Some(FrameRateSource::Sidecar))
+        } else if let Some(r) = raw.dialect.metadata.frame_rate_hz() {
+            (Some(r), Some(FrameRateSource::Export))
+        } else {
+            let mut dts: Vec<f64> = tracks
+                .time_s
+                .iter()
+                .zip(tracks.time_s.iter().skip(1))
+                .map(|(a, b)| b - a)
+                .collect();
+            match median(&mut dts) {
+                Some(dt) if dt > 0.0 => (Some(1.0 / dt), Some(FrameRateSource::TimeColumn)),
+                _ => (None, None),
+            }
+        };
+        Self {
+            source: trial.source.clone(),
+            meta_source: trial.meta_source.clone(),
+            trial: tracks.trial.clone(),
+            dialect: trial.dialect.clone(),
+            has_time_column: raw.time.is_some(),
+            has_frame_column: raw.frame.is_some(),
+            n_frames: tracks.n_frames(),
+            frame_range: (
+                tracks.frame.first().copied().unwrap_or(0),
+                tracks.frame.last().copied().unwrap_or(0),
+            ),
+            duration_s: tracks.time_s.last().copied().unwrap_or(0.0),
+            frame_rate_hz,
+            frame_rate_source,
+            markers,
+            dropped_points: raw
+                .points
+                .iter()
+                .filter(|p| !tracks.markers.contains(&p.name))
+                .map(|p| p.name.clone())
+                .collect(),
+            extras: raw.extras.iter().map(|e| e.name.clone()).collect(),
+            warnings: trial.warnings.clone(),
+        }
+    }
+}
+
+/// Reads an export like [`crate::load_trial`] and summarizes it. Fails with the same
+/// errors as loading.
+pub fn inspect(export: &Path, meta_path: Option<&Path>) -> Result<InspectReport, IngestError> {
+    let (meta, meta_source) = resolve_meta(export, meta_path)?;
+    let raw = read_winanalyze_file(export)?;
+    let trial = trial_from_export(&raw, export, meta, meta_source)?;
+    Ok(InspectReport::new(&trial, &raw))
+}
+
+impl fmt::Display for InspectReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let d = &self.dialect;
+        writeln!(f, "export:     {}", self.source.display())?;
+        match &self.meta_source {
+            Some(p) => writeln!(f, "sidecar:    {}", p.display())?,
+            None => writeln!(f, "sidecar:    (none, defaults)")?,
+        }
+        writeln!(f, "trial:      {}", self.trial)?;
+        writeln!(
+            f,
+            "dialect:    separator {}, decimal {}, {}{}, header at line {}{}",
+            d.separator,
+            if d.decimal_comma { "comma" } else { "point" },
+            d.line_ending,
+            if d.bom { ", UTF-8 BOM" } else { "" },
+            d.header_line,
+            if d.unit_row { ", unit row" } else { "" },
+        )?;
+        for title in &d.metadata.title {
+            writeln!(f, "title:      {title}")?;
+        }
+        for (k, v) in &d.metadata.pairs {
+            writeln!(f, "metadata:   {k}: {v}")?;
+        }
+        writeln!(
+            f,
+            "unit:       {}",
+            d.unit.map_or("mixed or none (see markers)", Unit::as_str)
+        )?;
+        writeln!(
+            f,
+            "frames:     {} (frame {}..{}, {}), duration {:.6} s",
+            self.n_frames,
+            self.frame_range.0,
+            self.frame_range.1,
+            if self.has_frame_column {
+                "frame column"
+            } else {
+                "numbered from 0"
+            },
+            self.duration_s
+        )?;
+        writeln!(
+            f,
+            "time:       {}",
+            if self.has_time_column {
+                "time column (relative to the first frame)"
+            } else {
+                "frame numbers / frame rate"
+            }
+        )?;
+        match (self.frame_rate_hz, self.frame_rate_source) {
+            (Some(r), Some(src)) => writeln!(f, "rate:       {r} Hz ({src})")?,
+            _ => writeln!(f, "rate:       unknown")?,
+        }
+        writeln!(f, "markers:    {} (head first)", self.markers.len())?;
+        let width = self
+            .markers
+            .iter()
+            .map(|m| m.name.chars().count())
+            .max()
+            .unwrap_or(4)
+            .max(4);
+        writeln!(
+            f,
+            "  {:<width$}  unit  valid  gaps  longest gap  mean x [m]",
+            "name"
+        )?;
+        for m in &self.markers {
+            writeln!(
+                f,
+                "  {:<width$}  {:<4}  {:>5}  {:>4}  {:>11}  {}",
+                m.name,
+                m.unit.map_or("-", Unit::as_str),
+                m.valid_frames,
+                m.gap_frames,
+                m.longest_gap_frames,
+                m.mean_x_m
+                    .map_or_else(|| "-".to_owned(), |x| format!("{x:.4}")),
+            )?;
+        }
+        if !self.dropped_points.is_empty() {
+            writeln!(f, "dropped:    {}", self.dropped_points.join(", "))?;
+        }
+        if !self.extras.is_empty() {
+            writeln!(f, "extras:     {}", self.extras.join(", "))?;
+        }
+        for w in &self.warnings {
+            writeln!(f, "warning:    {w}")?;
+        }
+        Ok(())
+    }
+}

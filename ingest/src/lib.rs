@@ -1,0 +1,28 @@
+//! Readers for motion-capture exports of worm-robot trials.
+//!
+//! Every reader produces the same canonical [`Tracks`] table (see the crate README for the
+//! WINanalyze CSV dialect it accepts), calibrated to metres with +x the direction of travel.
+//!
+//! * [`read_winanalyze`] parses a WINanalyze CSV export into its raw table (file units);
+//!   [`write_winanalyze`] writes one in any dialect variant.
+//! * [`load_trial`] reads an export plus its `trial.toml` sidecar and returns calibrated
+//!   [`Tracks`] in a [`LoadedTrial`].
+//! * [`inspect`] summarizes an export for `peristalsis inspect`.
+
+pub mod error;
+pub mod inspect;
+pub mod load;
+pub mod meta;
+pub mod tracks;
+pub mod winanalyze;
+
+pub use error::IngestError;
+pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
+pub use load::{LoadedTrial, load_trial, resolve_meta, trial_from_export};
+pub use meta::{AxisSign, Calibration, RobotMeta, TrialMeta};
+pub use tracks::Tracks;
+pub use winanalyze::{
+    Dialect, ExtraColumn, ExtraKind, GapToken, LineEnding, Metadata, NameStyle, PointTrack,
+    Separator, TimeColumn, TimeUnit, Unit, UnitStyle, WinAnalyzeExport, WriteOptions,
+    read_winanalyze, read_winanalyze_file, write_winanalyze, write_winanalyze_to,
+};

@@ -1,0 +1,413 @@
+//! Loading a trial: export + sidecar -> calibrated canonical [`Tracks`].
+
+use std::path::{Path, PathBuf};
+
+use crate::error::IngestError;
+use crate::meta::{AxisSign, TrialMeta};
+use crate::tracks::Tracks;
+use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
+
+/// A trial ready for analysis: calibrated tracks plus where everything came from.
+#[derive(Debug, Clone)]
+pub struct LoadedTrial {
+    /// The sidecar metadata (defaults if there is no sidecar).
+    pub meta: TrialMeta,
+    /// The sidecar file used, `None` if the defaults apply.
+    pub meta_source: Option<PathBuf>,
+    /// Calibrated tracks, markers head first.
+    pub tracks: Tracks,
+    /// How the export was written.
+    pub dialect: Dialect,
+    /// Everything tolerated or decided automatically (axis flip, dropped points, ...).
+    pub warnings: Vec<String>,
+    /// The export file.
+    pub source: PathBuf,
+}
+
+/// Finds and reads the sidecar of `export`: `meta_path` if given (it must exist), else
+/// [`TrialMeta::sidecar_for`] (`<stem>.toml`, then `trial.toml`), else the defaults.
+pub fn resolve_meta(
+    export: &Path,
+    meta_path: Option<&Path>,
+) -> Result<(TrialMeta, Option<PathBuf>), IngestError> {
+    let source = match meta_path {
+        Some(path) => Some(path.to_path_buf()),
+        None => TrialMeta::sidecar_for(export),
+    };
+    match source {
+        Some(path) => Ok((TrialMeta::from_file(&path)?, Some(path))),
+        None => Ok((TrialMeta::default(), None)),
+    }
+}
+
+/// Reads a WINanalyze export and its sidecar and returns calibrated tracks.
+///
+/// * Sidecar: `meta_path`, else `<stem>.toml` / `trial.toml` beside the export, else
+///   defaults.
+/// * Calibration: `x_m = x_sign * (x - origin_x) * metres_per_unit`,
+///   `y_m = y_sign * (y - origin_y) * metres_per_unit`, with `metres_per_unit` from the
+///   sidecar, or the unit's own factor for mm/cm/m (pixels require the sidecar value).
+///   `x_sign = "auto"` flips x when the median net x displacement over the markers (last
+///   valid minus first valid sample) is negative, with a warning.
+/// * Time: from the time column, else `(frame - first frame) / frame_rate_hz`, else
+///   `row / frame_rate_hz`; the sidecar's `frame_rate_hz` overrides the export's
+///   `Frame rate:` line. `time_s` is relative to the first frame (the first sample is at
+///   0 s).
+/// * Frames: the frame column, else `0..n`.
+/// * Markers: the sidecar's `markers` order (points not listed are dropped with a
+///   warning), else every point ordered by mean calibrated x, largest (head) first.
+/// * Trial id: the sidecar's `trial_id`, else the export's file stem.
+pub fn load_trial(export: &Path, meta_path: Option<&Path>) -> Result<LoadedTrial, IngestError> {
+    let (meta, meta_source) = resolve_meta(export, meta_path)?;
+    let raw = read_winanalyze_file(export)?;
+    trial_from_export(&raw, export, meta, meta_source)
+}
+
+/// The calibration and selection steps of [`load_trial`] on an export already in memory;
+/// `source` names the export in errors and becomes the trial id fallback, `meta_source`
+/// names the sidecar.
+pub fn trial_from_export(
+    raw: &WinAnalyzeExport,
+    source: &Path,
+    meta: TrialMeta,
+    meta_source: Option<PathBuf>,
+) -> Result<LoadedTrial, IngestError> {
+    let mut warnings = raw.warnings.clone();
+    let path = || source.to_path_buf();
+    let n = raw.n_rows();
+    if n == 0 {
+        return Err(IngestError::NoDataRows {
+            path: path(),
+            header_line: raw.dialect.header_line,
+        });
+    }
+
+    // Marker selection.
+    let selected: Vec<&PointTrack> = match &meta.markers {
+        Some(list) => {
+            let mut chosen = Vec::with_capacity(list.len());
+            for name in list {
+                let point = raw.point(name).ok_or_else(|| IngestError::UnknownMarker {
+                    path: path(),
+                    sidecar: meta_source
+                        .clone()
+                        .unwrap_or_else(|| PathBuf::from("trial metadata")),
+                    marker: name.clone(),
+                    present: join_names(raw.points.iter().map(|p| p.name.as_str())),
+                })?;
+                chosen.push(point);
+            }
+            let dropped: Vec<&str> = raw
+                .points
+                .iter()
+                .filter(|p| !list.contains(&p.name))
+                .map(|p| p.name.as_str())
+                .collect();
+            if !dropped.is_empty() {
+                warnings.push(format!(
+                    "points not in the sidecar's `markers` list were dropped: {}",
+                    join_names(dropped.iter().copied())
+                ));
+            }
+            chosen
+        }
+        None => raw.points.iter().collect(),
+    };
+    if selected.len() < 3 {
+        return Err(IngestError::TooFewMarkers {
+            path: path(),
+            found: selected.len(),
+            names: join_names(selected.iter().map(|p| p.name.as_str())),
+        });
+    }
+
+    // Scale per point.
+    let cal = &meta.calibration;
+    let pixels: Vec<&str> = selected
+        .iter()
+        .filter(|p| p.unit == Some(Unit::Px) && cal.metres_per_unit.is_none())
+        .map(|p| p.name.as_str())
+        .collect();
+    if !pixels.is_empty() {
+        return Err(IngestError::PixelsWithoutCalibration {
+            path: path(),
+            sidecar: meta_source.clone(),
+            points: join_names(pixels.iter().copied()),
+        });
+    }
+    let unitless: Vec<&str> = selected
+        .iter()
+        .filter(|p| p.unit.is_none() && cal.metres_per_unit.is_none())
+        .map(|p| p.name.as_str())
+        .collect();
+    if let Some(first) = unitless.first() {
+        return Err(IngestError::MissingUnit {
+            path: path(),
+            sidecar: meta_source.clone(),
+            example: (*first).to_owned(),
+            points: join_names(unitless.iter().copied()),
+        });
+    }
+    let uniform = selected.windows(2).all(|w| match w {
+        [a, b] => a.unit == b.unit,
+        _ => true,
+    });
+    if let Some(scale) = cal.metres_per_unit
+        && !uniform
+        && selected
+            .iter()
+            .any(|p| p.unit.is_some_and(|u| u != Unit::Px))
+    {
+        warnings.push(format!(
+            "the points have different units, so `calibration.metres_per_unit = {scale}` \
+                 applies only to pixel and unit-less points; mm/cm/m points use their own factor"
+        ));
+    }
+    let scale_of = |p: &PointTrack| -> f64 {
+        let own = p.unit.and_then(Unit::metres_per_unit);
+        match (own, cal.metres_per_unit) {
+            (Some(own), Some(given)) => {
+                if uniform {
+                    given
+                } else {
+                    own
+                }
+            }
+            (Some(own), None) => own,
+            (None, Some(given)) => given,
+            // Excluded above (pixel/unit-less without calibration is an error).
+            (None, None) => f64::NAN,
+        }
+    };
+
+    // Calibrate with x_sign = +1 first; the sign is applied after detection.
+    let mut x_m: Vec<Vec<Option<f64>>> = Vec::with_capacity(selected.len());
+    let mut y_m: Vec<Vec<Option<f64>>> = Vec::with_capacity(selected.len());
+    for p in &selected {
+        let scale = scale_of(p);
+        let column = |values: &[Option<f64>], origin: f64, sign: f64| -> Vec<Option<f64>> {
+            (0..n)
+                .map(|f| {
+                    values
+                        .get(f)
+                        .copied()
+                        .flatten()
+                        .map(|v| sign * (v - origin) * scale)
+                })
+                .collect()
+        };
+        x_m.push(column(&p.x, cal.origin_x, 1.0));
+        y_m.push(column(&p.y, cal.origin_y, cal.y_sign));
+    }
+    let x_sign = match cal.x_sign {
+        AxisSign::Plus => 1.0,
+        AxisSign::Minus => -1.0,
+        AxisSign::Auto => {
+            let mut net: Vec<f64> = x_m
+                .iter()
+                .filter_map(|xs| {
+                    let first = xs.iter().flatten().next()?;
+                    let last = xs.iter().rev().flatten().next()?;
+                    Some(last - first)
+                })
+                .collect();
+            match median(&mut net) {
+                Some(m) if m < 0.0 => {
+                    warnings.push(format!(
+                        "x axis flipped: the median net x displacement of the markers is {m:.6} m, \
+                         so export +x points against the direction of travel; set \
+                         `calibration.x_sign = \"+1\"` in the sidecar to keep the export's axis"
+                    ));
+                    -1.0
+                }
+                _ => 1.0,
+            }
+        }
+    };
+    if x_sign < 0.0 {
+        for xs in &mut x_m {
+            for v in xs.iter_mut().flatten() {
+                *v = -*v;
+            }
+        }
+    }
+
+    // Marker order: sidecar list, else mean x descending (head = largest x).
+    let mut order: Vec<usize> = (0..selected.len()).collect();
+    if meta.markers.is_none() {
+        let means: Vec<Option<f64>> = x_m
+            .iter()
+            .map(|xs| mean(xs.iter().flatten().copied()))
+            .collect();
+        order.sort_by(|&a, &b| {
+            let ma = means.get(a).copied().flatten();
+            let mb = means.get(b).copied().flatten();
+            match (ma, mb) {
+                (Some(ma), Some(mb)) => mb.total_cmp(&ma),
+                (Some(_), None) => std::cmp::Ordering::Less,
+                (None, Some(_)) => std::cmp::Ordering::Greater,
+                (None, None) => std::cmp::Ordering::Equal,
+            }
+        });
+        let empty: Vec<&str> = order
+            .iter()
+            .filter(|&&i| means.get(i).copied().flatten().is_none())
+            .filter_map(|&i| selected.get(i).map(|p| p.name.as_str()))
+            .collect();
+        if !empty.is_empty() {
+            warnings.push(format!(
+                "markers without any x value were placed at the tail: {}",
+                join_names(empty.iter().copied())
+            ));
+        }
+    }
+    let markers: Vec<String> = order
+        .iter()
+        .filter_map(|&i| selected.get(i).map(|p| p.name.clone()))
+        .collect();
+    let mut x_sorted = Vec::with_capacity(order.len());
+    let mut y_sorted = Vec::with_capacity(order.len());
+    for &i in &order {
+        x_sorted.push(x_m.get_mut(i).map(std::mem::take).unwrap_or_default());
+        y_sorted.push(y_m.get_mut(i).map(std::mem::take).unwrap_or_default());
+    }
+
+    // Frames and time.
+    let frame: Vec<u32> = match &raw.frame {
+        Some(frames) => (0..n)
+            .map(|i| {
+                frames
+                    .get(i)
+                    .copied()
+                    .unwrap_or_else(|| u32::try_from(i).unwrap_or(u32::MAX))
+            })
+            .collect(),
+        None => (0..n)
+            .map(|i| u32::try_from(i).unwrap_or(u32::MAX))
+            .collect(),
+    };
+    let file_rate = raw.dialect.metadata.frame_rate_hz();
+    let rate = meta.frame_rate_hz.or(file_rate);
+    if let (Some(given), Some(file)) = (meta.frame_rate_hz, file_rate)
+        && given != file
+    {
+        warnings.push(format!(
+            "the sidecar's frame_rate_hz = {given} overrides the export's frame rate {file} Hz"
+        ));
+    }
+    let time_s: Vec<f64> = match &raw.time {
+        Some(time) => {
+            let seconds = time.seconds();
+            let t0 = seconds.first().copied().unwrap_or(0.0);
+            let time_s: Vec<f64> = (0..n)
+                .map(|i| seconds.get(i).map_or(f64::NAN, |t| t - t0))
+                .collect();
+            if let Some(rate) = rate {
+                let mut dts: Vec<f64> = time_s
+                    .iter()
+                    .zip(time_s.iter().skip(1))
+                    .map(|(a, b)| b - a)
+                    .collect();
+                let mut frame_steps: Vec<f64> = frame
+                    .iter()
+                    .zip(frame.iter().skip(1))
+                    .map(|(a, b)| f64::from(b.saturating_sub(*a)))
+                    .collect();
+                let frames_per_step = median(&mut frame_steps).unwrap_or(1.0);
+                if let Some(dt) = median(&mut dts)
+                    && (dt * rate / frames_per_step - 1.0).abs() > 0.01
+                {
+                    warnings.push(format!(
+                        "the time column's median step {dt} s does not match the frame rate \
+                         {rate} Hz; the time column is used"
+                    ));
+                }
+            }
+            time_s
+        }
+        None => {
+            let Some(rate) = rate else {
+                return Err(IngestError::MissingTime {
+                    path: path(),
+                    header_line: raw.dialect.header_line,
+                    sidecar: meta_source,
+                });
+            };
+            let f0 = frame.first().copied().unwrap_or(0);
+            frame
+                .iter()
+                .map(|&f| f64::from(f.saturating_sub(f0)) / rate)
+                .collect()
+        }
+    };
+    for (i, w) in time_s.windows(2).enumerate() {
+        if let [a, b] = w
+            && (b.is_nan() || a.is_nan() || b <= a)
+        {
+            let line = |r: usize| raw.row_lines.get(r).copied().unwrap_or(r + 1);
+            return Err(IngestError::NotIncreasing {
+                path: path(),
+                line: line(i + 1),
+                column: 1,
+                previous_line: line(i),
+                what: "time",
+                previous: format!("{a} s"),
+                found: format!("{b} s"),
+            });
+        }
+    }
+
+    let trial = meta.trial_id.clone().unwrap_or_else(|| {
+        source
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "trial".to_owned())
+    });
+    Ok(LoadedTrial {
+        meta,
+        meta_source,
+        tracks: Tracks {
+            trial,
+            markers,
+            frame,
+            time_s,
+            x_m: x_sorted,
+            y_m: y_sorted,
+        },
+        dialect: raw.dialect.clone(),
+        warnings,
+        source: source.to_path_buf(),
+    })
+}
+
+/// Median of finite values (sorted in place); mean of the two middle values for even
+/// counts.
+pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        return None;
+    }
+    let hi = values.get(n / 2).copied()?;
+    if n % 2 == 1 {
+        Some(hi)
+    } else {
+        let lo = values.get(n / 2 - 1).copied()?;
+        Some(lo + (hi - lo) / 2.0)
+    }
+}
+
+/// Mean as the sum of `v / n`, which cannot overflow for finite values; `None` if empty.
+pub(crate) fn mean(values: impl Iterator<Item = f64> + Clone) -> Option<f64> {
+    let n = values.clone().count();
+    (n > 0).then(|| values.map(|v| v / n as f64).sum())
+}
+
+fn join_names<'a>(names: impl Iterator<Item = &'a str>) -> String {
+    let list: Vec<String> = names.map(|n| format!("`{n}`")).collect();
+    if list.is_empty() {
+        "(none)".to_owned()
+    } else {
+        list.join(", ")
+    }
+}

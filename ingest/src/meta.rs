@@ -1,0 +1,272 @@
+//! Trial metadata: the `trial.toml` sidecar.
+//!
+//! A sidecar sits next to an export as `<name>.toml`, or as `trial.toml` in the trial's
+//! folder. Every field is optional: the defaults describe the second prototype of the
+//! thesis (Table 1, ch. 5-6), so an export without a sidecar can still be analyzed.
+//! Unknown keys are an error so that a typo never passes silently.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::IngestError;
+
+/// Everything known about one trial that is not in the marker export itself.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrialMeta {
+    /// Trial identifier used for output folders and recordings. Default: the export's file
+    /// stem.
+    pub trial_id: Option<String>,
+    /// Marker names in head-to-tail order. Default: every point in the export, ordered by
+    /// mean x with the head at the largest x (after calibration).
+    pub markers: Option<Vec<String>>,
+    /// Hoop actuator index (0 = head) of each marker, in the order of `markers`. Default:
+    /// marker k sits at actuator k, so it has the phase of actuator k.
+    pub marker_actuators: Option<Vec<usize>>,
+    /// Video frame rate in frames per second (Hz); used when the export has no time column.
+    /// Default: the export's own `Frame rate:` metadata line, if any.
+    pub frame_rate_hz: Option<f64>,
+    /// Geometry and drive of the robot.
+    pub robot: RobotMeta,
+    /// How export coordinates map to metres in the canonical frame.
+    pub calibration: Calibration,
+}
+
+/// Robot geometry, Table 1 of the thesis (second prototype) unless stated otherwise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotMeta {
+    /// Rest length of the actuated section, metres (Table 1: 0.33 m).
+    pub rest_length_m: f64,
+    /// Number of hoop actuators along the actuated section (Table 1: 12).
+    pub n_actuators: usize,
+    /// Number of whole waves on the body at any time (ch. 5.5: 2).
+    pub n_waves: usize,
+    /// Outer diameter of the braided mesh, metres (Table 1: 0.22 m); the maximum
+    /// circumference of eq. 6-7 is `d = pi * outer_diameter_m`.
+    pub outer_diameter_m: f64,
+    /// Braid start angle alpha of eq. 6-6/6-7, degrees (ch. 10.2: 30 deg).
+    pub braid_start_angle_deg: f64,
+    /// Cam radius a, metres (Table 1: cam diameter 16 cm, so 0.08 m).
+    pub cam_radius_m: f64,
+    /// Crank arm length b, metres (Table 1: 5 cm).
+    pub crank_arm_m: f64,
+    /// Motor (cam) speed, revolutions per minute (ch. 10.2: 54 rpm).
+    pub motor_rpm: f64,
+    /// Cam revolutions for a wave to pass from head to tail (ch. 10.2: 2). One revolution
+    /// moves the wave by one wavelength, so this must equal `n_waves`.
+    pub cam_revolutions_per_wave_passage: f64,
+    /// Rest length of one segment between consecutive markers, metres. Default: estimated
+    /// from the data as a low percentile of each segment's observed length.
+    pub segment_rest_length_m: Option<f64>,
+}
+
+impl Default for RobotMeta {
+    fn default() -> Self {
+        Self {
+            rest_length_m: 0.33,
+            n_actuators: 12,
+            n_waves: 2,
+            outer_diameter_m: 0.22,
+            braid_start_angle_deg: 30.0,
+            cam_radius_m: 0.08,
+            crank_arm_m: 0.05,
+            motor_rpm: 54.0,
+            cam_revolutions_per_wave_passage: 2.0,
+            segment_rest_length_m: None,
+        }
+    }
+}
+
+/// Direction of +x in the export relative to the direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisSign {
+    /// Detect from the net displacement of the markers; a flip is reported as a warning.
+    #[default]
+    Auto,
+    /// Export +x is the direction of travel.
+    #[serde(rename = "+1", alias = "1", alias = "plus", alias = "positive")]
+    Plus,
+    /// Export -x is the direction of travel.
+    #[serde(rename = "-1", alias = "minus", alias = "negative")]
+    Minus,
+}
+
+/// Mapping from export units to canonical metres:
+/// `x_m = x_sign * (x - origin_x) * metres_per_unit`, `y_m = y_sign * (y - origin_y) * metres_per_unit`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Calibration {
+    /// Metres per export unit. Required for pixel exports; for mm, cm and m exports it
+    /// defaults to the unit's own factor and, if given, overrides it.
+    pub metres_per_unit: Option<f64>,
+    /// Sign of the x axis: `"auto"` (default), `"+1"` or `"-1"` so that +x is the direction of travel.
+    pub x_sign: AxisSign,
+    /// Sign of the y axis, `+1` (default) or `-1` (image coordinates grow downwards).
+    pub y_sign: f64,
+    /// Origin x in export units, subtracted before scaling (default 0).
+    pub origin_x: f64,
+    /// Origin y in export units, subtracted before scaling (default 0).
+    pub origin_y: f64,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Self {
+            metres_per_unit: None,
+            x_sign: AxisSign::Auto,
+            y_sign: 1.0,
+            origin_x: 0.0,
+            origin_y: 0.0,
+        }
+    }
+}
+
+impl TrialMeta {
+    /// Parses a sidecar from TOML text; `path` is only used in error messages.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, IngestError> {
+        let meta: TrialMeta = toml::from_str(text).map_err(|err| IngestError::Sidecar {
+            path: path.to_path_buf(),
+            message: err.to_string(),
+        })?;
+        meta.validate(path)?;
+        Ok(meta)
+    }
+
+    /// Reads and validates a sidecar file.
+    pub fn from_file(path: &Path) -> Result<Self, IngestError> {
+        let text = std::fs::read_to_string(path).map_err(|source| IngestError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// The sidecar that belongs to `export`: `<stem>.toml` beside it, else `trial.toml` in
+    /// the same folder.
+    pub fn sidecar_for(export: &Path) -> Option<PathBuf> {
+        let own = export.with_extension("toml");
+        if own.is_file() && own != export {
+            return Some(own);
+        }
+        let folder = export.parent()?;
+        let shared = folder.join("trial.toml");
+        shared.is_file().then_some(shared)
+    }
+
+    /// Checks ranges and consistency; `path` names the sidecar in errors.
+    pub fn validate(&self, path: &Path) -> Result<(), IngestError> {
+        let bad = |field: &str, expected: &str| IngestError::Sidecar {
+            path: path.to_path_buf(),
+            message: format!("`{field}`: expected {expected}"),
+        };
+        let r = &self.robot;
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(r.rest_length_m) {
+            return Err(bad("robot.rest_length_m", "a positive length in metres"));
+        }
+        if r.n_actuators < 2 {
+            return Err(bad("robot.n_actuators", "at least 2 actuators"));
+        }
+        if r.n_waves == 0 {
+            return Err(bad("robot.n_waves", "at least 1 wave"));
+        }
+        if !positive(r.outer_diameter_m) {
+            return Err(bad(
+                "robot.outer_diameter_m",
+                "a positive diameter in metres",
+            ));
+        }
+        if !(r.braid_start_angle_deg > 0.0 && r.braid_start_angle_deg < 180.0) {
+            return Err(bad(
+                "robot.braid_start_angle_deg",
+                "an angle in (0, 180) degrees",
+            ));
+        }
+        if !positive(r.cam_radius_m) || !positive(r.crank_arm_m) {
+            return Err(bad(
+                "robot.cam_radius_m / robot.crank_arm_m",
+                "positive lengths in metres",
+            ));
+        }
+        if 4.0 * r.crank_arm_m >= std::f64::consts::PI * r.outer_diameter_m {
+            return Err(bad(
+                "robot.crank_arm_m",
+                "a cable stroke 4*b shorter than the circumference pi*outer_diameter_m",
+            ));
+        }
+        if !positive(r.motor_rpm) {
+            return Err(bad("robot.motor_rpm", "a positive speed in rpm"));
+        }
+        if (r.cam_revolutions_per_wave_passage - r.n_waves as f64).abs() > 1e-9 {
+            return Err(bad(
+                "robot.cam_revolutions_per_wave_passage",
+                "the same number as robot.n_waves (one cam revolution moves the wave one wavelength)",
+            ));
+        }
+        if let Some(len) = r.segment_rest_length_m
+            && !positive(len)
+        {
+            return Err(bad(
+                "robot.segment_rest_length_m",
+                "a positive length in metres",
+            ));
+        }
+        if let Some(rate) = self.frame_rate_hz
+            && !positive(rate)
+        {
+            return Err(bad("frame_rate_hz", "a positive frame rate in Hz"));
+        }
+        let c = &self.calibration;
+        if let Some(scale) = c.metres_per_unit
+            && !positive(scale)
+        {
+            return Err(bad(
+                "calibration.metres_per_unit",
+                "a positive scale in metres per unit",
+            ));
+        }
+        if c.y_sign != 1.0 && c.y_sign != -1.0 {
+            return Err(bad("calibration.y_sign", "1 or -1"));
+        }
+        if !c.origin_x.is_finite() || !c.origin_y.is_finite() {
+            return Err(bad("calibration.origin_x / origin_y", "finite numbers"));
+        }
+        if let Some(markers) = &self.markers {
+            if markers.len() < 3 {
+                return Err(bad("markers", "at least 3 marker names"));
+            }
+            let mut seen = std::collections::HashSet::new();
+            for name in markers {
+                if !seen.insert(name) {
+                    return Err(bad(
+                        "markers",
+                        &format!("unique names, but `{name}` appears twice"),
+                    ));
+                }
+            }
+        }
+        if let Some(actuators) = &self.marker_actuators {
+            if let Some(markers) = &self.markers
+                && markers.len() != actuators.len()
+            {
+                return Err(bad(
+                    "marker_actuators",
+                    "one actuator index per entry of `markers`",
+                ));
+            }
+            if actuators.iter().any(|&a| a >= r.n_actuators) {
+                return Err(bad("marker_actuators", "indices below robot.n_actuators"));
+            }
+            if actuators.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(bad(
+                    "marker_actuators",
+                    "strictly increasing indices (head to tail)",
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,10 @@
+//! Integration tests of `peristalsis-ingest` (one test binary, one module per topic).
+
+mod common;
+mod dialects;
+mod errors;
+mod fuzz;
+mod load;
+mod roundtrip;
+mod sidecar;
+mod throughput;

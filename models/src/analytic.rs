@@ -1,0 +1,366 @@
+//! The analytical model of continuous-wave peristalsis (ch. 3), driven by the cam and
+//! braided-mesh kinematics of ch. 6.
+//!
+//! A marker at actuator `k` has cam phase `psi_k(t) = theta0 + omega t - phi_k`. Its strain is
+//! the eq. 6-7 strain of the cam pull, clipped from below by the strain clipping plane of
+//! ch. 10.2 (`eps_c = max(eps, eps_floor)`, applied before the Q factors), and its velocity is
+//! the integrand of eq. 3-10, `V_wave * Q_strain * (eps_c - Q_slip)`.
+
+use std::f64::consts::TAU;
+
+use crate::error::{ModelError, check};
+use crate::geometry::RobotGeometry;
+
+/// Nodes per cam revolution of the tabulated strain wave. Linear interpolation at this
+/// resolution is accurate to ~1e-5 in strain for the Table 1 geometry.
+pub const STRAIN_TABLE_NODES: usize = 2048;
+
+/// One period of the strain wave as a function of cam phase, tabulated with its exact
+/// running integral so that positions (eq. 3-10) are closed-form lookups.
+#[derive(Debug, Clone)]
+pub struct StrainWave {
+    step_rad: f64,
+    raw: Vec<f64>,
+    clipped: Vec<f64>,
+    /// `cum[i]` = integral of the clipped, linearly interpolated strain over `[0, i*step]`.
+    cum: Vec<f64>,
+    eps_floor: Option<f64>,
+}
+
+impl StrainWave {
+    /// The cam-driven wave of `geometry` (eq. 6-7 of the cam pull), clipped at `eps_floor`.
+    pub fn new(geometry: &RobotGeometry, eps_floor: Option<f64>) -> Self {
+        Self::from_fn(|theta| geometry.strain_at_cam_angle(theta), eps_floor)
+    }
+
+    /// Any 2 pi-periodic strain profile `strain(theta)`.
+    pub fn from_fn(strain: impl Fn(f64) -> f64, eps_floor: Option<f64>) -> Self {
+        let n = STRAIN_TABLE_NODES;
+        let step_rad = TAU / n as f64;
+        let raw: Vec<f64> = (0..=n).map(|i| strain(i as f64 * step_rad)).collect();
+        let mut wave = Self {
+            step_rad,
+            raw,
+            clipped: Vec::new(),
+            cum: Vec::new(),
+            eps_floor: None,
+        };
+        wave.set_floor(eps_floor);
+        wave
+    }
+
+    /// Moves the clipping plane; `None` removes it.
+    pub fn set_floor(&mut self, eps_floor: Option<f64>) {
+        self.eps_floor = eps_floor;
+        self.clipped.clear();
+        match eps_floor {
+            Some(floor) => self.clipped.extend(self.raw.iter().map(|&e| e.max(floor))),
+            None => self.clipped.extend_from_slice(&self.raw),
+        }
+        self.cum.clear();
+        self.cum.push(0.0);
+        let mut acc = 0.0;
+        for w in self.clipped.windows(2) {
+            acc += 0.5 * (w[0] + w[1]) * self.step_rad;
+            self.cum.push(acc);
+        }
+    }
+
+    /// The clipping plane in force.
+    pub fn eps_floor(&self) -> Option<f64> {
+        self.eps_floor
+    }
+
+    /// Cycle mean of the clipped strain.
+    pub fn mean(&self) -> f64 {
+        self.cum[self.cum.len() - 1] / TAU
+    }
+
+    /// Smallest and largest strain of the unclipped wave.
+    pub fn raw_range(&self) -> (f64, f64) {
+        let lo = self.raw.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = self.raw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    }
+
+    #[inline]
+    fn locate(&self, psi_rad: f64) -> (f64, usize, f64) {
+        let turns = (psi_rad / TAU).floor();
+        let r = (psi_rad - turns * TAU) / self.step_rad;
+        let last = self.clipped.len() - 2;
+        let i = (r as usize).min(last);
+        (turns, i, (r - i as f64).clamp(0.0, 1.0))
+    }
+
+    /// Clipped strain at cam phase `psi_rad`.
+    #[inline]
+    pub fn strain(&self, psi_rad: f64) -> f64 {
+        let (_, i, u) = self.locate(psi_rad);
+        self.clipped[i] + u * (self.clipped[i + 1] - self.clipped[i])
+    }
+
+    /// `d eps_c / d psi` at `psi_rad` (per radian).
+    #[inline]
+    pub fn slope_per_rad(&self, psi_rad: f64) -> f64 {
+        let (_, i, _) = self.locate(psi_rad);
+        (self.clipped[i + 1] - self.clipped[i]) / self.step_rad
+    }
+
+    /// Integral of the clipped strain over cam phase from 0 to `psi_rad` (any real value).
+    #[inline]
+    pub fn integral(&self, psi_rad: f64) -> f64 {
+        let (turns, i, u) = self.locate(psi_rad);
+        let a = self.clipped[i];
+        let b = self.clipped[i + 1];
+        let total = self.cum[self.cum.len() - 1];
+        turns * total + self.cum[i] + self.step_rad * u * (a + 0.5 * (b - a) * u)
+    }
+}
+
+/// Parameters of the analytical model with losses, eq. 3-10, and the clipping plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaveParams {
+    /// Strain efficiency `Q_strain` (1 = the mesh reaches its kinematic strain).
+    pub q_strain: f64,
+    /// Slip `Q_slip`, subtracted from the strain (0 = no slip).
+    pub q_slip: f64,
+    /// Strain clipping plane `eps_floor` (ch. 10.2); `None` for no clipping.
+    pub eps_floor: Option<f64>,
+    /// Cam angle of the head actuator at t = 0, rad.
+    pub cam_phase_rad: f64,
+    /// Cam revolutions per second, Hz.
+    pub cam_frequency_hz: f64,
+}
+
+impl WaveParams {
+    /// Lossless model at the geometry's cam speed: `Q_strain = 1`, `Q_slip = 0`.
+    pub fn ideal(geometry: &RobotGeometry) -> Self {
+        Self {
+            q_strain: 1.0,
+            q_slip: 0.0,
+            eps_floor: None,
+            cam_phase_rad: 0.0,
+            cam_frequency_hz: geometry.cam_frequency_hz,
+        }
+    }
+
+    /// Checks ranges before any evaluation.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check(
+            self.q_strain.is_finite(),
+            "q_strain",
+            self.q_strain,
+            "a finite number",
+        )?;
+        check(
+            self.q_slip.is_finite(),
+            "q_slip",
+            self.q_slip,
+            "a finite number",
+        )?;
+        if let Some(floor) = self.eps_floor {
+            check(floor.is_finite(), "eps_floor", floor, "a finite strain")?;
+        }
+        check(
+            self.cam_phase_rad.is_finite(),
+            "cam_phase_rad",
+            self.cam_phase_rad,
+            "finite",
+        )?;
+        check(
+            self.cam_frequency_hz.is_finite() && self.cam_frequency_hz > 0.0,
+            "cam_frequency_hz",
+            self.cam_frequency_hz,
+            "> 0 Hz",
+        )
+    }
+}
+
+/// The analytical model of one robot: geometry, losses and the tabulated strain wave.
+#[derive(Debug, Clone)]
+pub struct WaveModel {
+    /// Robot geometry (wavelength, phases).
+    pub geometry: RobotGeometry,
+    /// Loss factors, clipping plane and cam timing.
+    pub params: WaveParams,
+    wave: StrainWave,
+}
+
+impl WaveModel {
+    /// Validates both parameter sets and tabulates the strain wave.
+    pub fn new(geometry: RobotGeometry, params: WaveParams) -> Result<Self, ModelError> {
+        geometry.validate()?;
+        params.validate()?;
+        let wave = StrainWave::new(&geometry, params.eps_floor);
+        Ok(Self {
+            geometry,
+            params,
+            wave,
+        })
+    }
+
+    /// The tabulated, clipped strain wave.
+    pub fn wave(&self) -> &StrainWave {
+        &self.wave
+    }
+
+    /// Wave speed at the fitted cam frequency, m/s: one wavelength per revolution.
+    pub fn wave_speed_mps(&self) -> f64 {
+        self.geometry.wavelength_m() * self.params.cam_frequency_hz
+    }
+
+    /// Cam phase of a marker with phase lag `phase_rad` at `time_s`.
+    #[inline]
+    pub fn cam_phase_at(&self, phase_rad: f64, time_s: f64) -> f64 {
+        self.params.cam_phase_rad + TAU * self.params.cam_frequency_hz * time_s - phase_rad
+    }
+
+    /// Clipped strain `eps_c` of the marker (before Q factors).
+    pub fn strain(&self, phase_rad: f64, time_s: f64) -> f64 {
+        self.wave.strain(self.cam_phase_at(phase_rad, time_s))
+    }
+
+    /// Velocity of a body point, the integrand of eq. 3-10:
+    /// `V_wave * Q_strain * (eps_c - Q_slip)`, m/s.
+    pub fn velocity_mps(&self, phase_rad: f64, time_s: f64) -> f64 {
+        let p = &self.params;
+        self.wave_speed_mps() * p.q_strain * (self.strain(phase_rad, time_s) - p.q_slip)
+    }
+
+    /// Displacement of a body point since t = 0, eq. 3-10 (time integral of the velocity), m.
+    pub fn displacement_m(&self, phase_rad: f64, time_s: f64) -> f64 {
+        let p = &self.params;
+        let per_rad = self.geometry.wavelength_m() / TAU;
+        let swept = self.wave.integral(self.cam_phase_at(phase_rad, time_s))
+            - self.wave.integral(self.cam_phase_at(phase_rad, 0.0));
+        p.q_strain * (per_rad * swept - self.wave_speed_mps() * p.q_slip * time_s)
+    }
+
+    /// Acceleration of a body point, eq. 3-8 with losses: `V_wave Q_strain d eps_c/dt`, m/s^2.
+    pub fn acceleration_mps2(&self, phase_rad: f64, time_s: f64) -> f64 {
+        let omega = TAU * self.params.cam_frequency_hz;
+        let slope = self
+            .wave
+            .slope_per_rad(self.cam_phase_at(phase_rad, time_s));
+        self.wave_speed_mps() * self.params.q_strain * slope * omega
+    }
+
+    /// Mean speed over a cycle, m/s: `V_wave Q_strain (mean eps_c - Q_slip)`.
+    pub fn mean_speed_mps(&self) -> f64 {
+        let p = &self.params;
+        self.wave_speed_mps() * p.q_strain * (self.wave.mean() - p.q_slip)
+    }
+
+    /// Stride length (distance per cam cycle) of this model, m, eq. 2-1 rearranged.
+    pub fn stride_m(&self) -> f64 {
+        self.mean_speed_mps() / self.params.cam_frequency_hz
+    }
+
+    /// Stride of the lossless model (no slip, full strain, no clipping), m: the predicted
+    /// stride of eq. 2-2, `wavelength * mean eps`.
+    pub fn predicted_stride_m(&self) -> f64 {
+        let lossless = StrainWave::new(&self.geometry, None);
+        self.geometry.wavelength_m() * lossless.mean()
+    }
+}
+
+/// Total ground reaction force, eq. 3-9: `F = rho V_wave^2 eps`, N, with `rho` the linear
+/// density (kg/m) and `eps` the strain at the head.
+pub fn ground_reaction_force_n(linear_density_kgpm: f64, wave_speed_mps: f64, strain: f64) -> f64 {
+    linear_density_kgpm * wave_speed_mps * wave_speed_mps * strain
+}
+
+/// Speed from stride and cycle time, eq. 2-1, m/s.
+pub fn speed_from_stride_mps(stride_m: f64, cycle_time_s: f64) -> f64 {
+    stride_m / cycle_time_s
+}
+
+/// Efficiency, eq. 2-2: observed over predicted stride length.
+pub fn efficiency(observed_stride_m: f64, predicted_stride_m: f64) -> f64 {
+    observed_stride_m / predicted_stride_m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn thesis_robot() -> WaveModel {
+        let geometry = RobotGeometry::default();
+        let params = WaveParams {
+            q_strain: 0.54,
+            q_slip: 0.30,
+            ..WaveParams::ideal(&geometry)
+        };
+        WaveModel::new(geometry, params).expect("valid")
+    }
+
+    #[test]
+    fn thesis_mean_speed_and_peak_strain() {
+        // ch. 10.2 / Fig. 36: Q_strain 0.54, Q_slip 0.30 at 54 rpm predict ~4.3 m/min
+        // (measured 4 m/min); eq. 6-7 peak strain 1.81. Tolerance 1 %.
+        let model = thesis_robot();
+        let speed_m_per_min = model.mean_speed_mps() * 60.0;
+        assert!(
+            (speed_m_per_min / 4.3 - 1.0).abs() < 0.01,
+            "{speed_m_per_min}"
+        );
+        let peak = model.geometry.peak_strain();
+        assert!((peak / 1.81 - 1.0).abs() < 0.01, "{peak}");
+    }
+
+    #[test]
+    fn displacement_is_integral_of_velocity() {
+        let model = thesis_robot();
+        let phase = model.geometry.actuator_phase_rad(5);
+        let dt = 1e-4;
+        let mut x = 0.0;
+        let mut t = 0.0;
+        while t < 2.5 - 1e-12 {
+            x += 0.5 * (model.velocity_mps(phase, t) + model.velocity_mps(phase, t + dt)) * dt;
+            t += dt;
+        }
+        let closed = model.displacement_m(phase, 2.5);
+        assert!((x - closed).abs() < 1e-6, "{x} vs {closed}");
+    }
+
+    #[test]
+    fn clipping_raises_the_mean_strain() {
+        let g = RobotGeometry::default();
+        let plain = StrainWave::new(&g, None);
+        let clipped = StrainWave::new(&g, Some(0.5));
+        assert!(clipped.mean() > plain.mean());
+        assert!(clipped.strain(0.0) >= 0.5 - 1e-12);
+        assert!((clipped.strain(std::f64::consts::PI) - g.peak_strain()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn table_integral_matches_quadrature() {
+        // Mean strain of the Table 1 wave by brute force: 1.1941 (hand check in python).
+        let g = RobotGeometry::default();
+        let n = 200_000;
+        let brute: f64 = (0..n)
+            .map(|i| g.strain_at_cam_angle(TAU * i as f64 / n as f64))
+            .sum::<f64>()
+            / n as f64;
+        let wave = StrainWave::new(&g, None);
+        assert!((wave.mean() - brute).abs() < 1e-5);
+        assert!((brute - 1.19408).abs() < 1e-4);
+        // integral over k turns
+        assert!((wave.integral(3.0 * TAU) - 3.0 * TAU * wave.mean()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn acceleration_and_force() {
+        let model = thesis_robot();
+        let phase = 0.0;
+        let h = 1e-5;
+        let numeric =
+            (model.velocity_mps(phase, 0.3 + h) - model.velocity_mps(phase, 0.3 - h)) / (2.0 * h);
+        assert!(
+            (numeric - model.acceleration_mps2(phase, 0.3)).abs() < 1e-2 * numeric.abs().max(1.0)
+        );
+        assert!((ground_reaction_force_n(2.0, 0.5, 1.5) - 0.75).abs() < 1e-12);
+        assert!((efficiency(0.1, 0.2) - 0.5).abs() < 1e-12);
+        assert!((speed_from_stride_mps(0.2, 2.0) - 0.1).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,15 @@
+//! Models of continuous-wave peristalsis after Boxerbaum (2012), "Continuous Wave
+//! Peristaltic Motion in a Robot": braided-mesh and cam kinematics (ch. 6), the analytical
+//! model with slip and strain losses (ch. 3), its fit to marker tracks, and the signal
+//! processing the derive stage needs. Pure functions on slices: no I/O.
+
+pub mod analytic;
+pub mod cam;
+pub mod error;
+pub mod fit;
+pub mod geometry;
+pub mod mesh;
+pub mod signal;
+
+pub use error::ModelError;
+pub use geometry::RobotGeometry;

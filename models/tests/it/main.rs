@@ -1,0 +1,4 @@
+//! Integration tests of the models crate: one module per problem class.
+
+mod fit_recovery;
+mod thesis;

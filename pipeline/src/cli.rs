@@ -1,0 +1,245 @@
+//! Command-line interface. Every flag is documented where it is defined.
+
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use peristalsis_ingest::TrialMeta;
+use peristalsis_models::fit::Variant;
+
+use crate::analyze::{self, AnalyzeOptions, FitMarkers};
+use crate::error::PipelineError;
+use crate::synth_cmd::SynthArgs;
+
+/// Motion-capture analysis of continuous-wave peristaltic worm robots (Boxerbaum 2012).
+#[derive(Debug, Parser)]
+#[command(name = "peristalsis", version, about, long_about = None)]
+pub struct Cli {
+    /// More log output on stderr (-v info, -vv debug); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Analyze one trial: ingest, derive strain and velocity, fit the model, record.
+    #[command(
+        after_help = "Example:\n  peristalsis analyze fixtures/p2-semicolon-mm/trial.csv --out out\n\n\
+Writes <out>/<trial>/{tracks.parquet, derived.parquet, fit.json, summary.md, <trial>.rrd}.\n\
+Exit codes: 0 ok, 1 analysis failed, 2 bad input or usage."
+    )]
+    Analyze(AnalyzeArgs),
+    /// Show what the reader sees in an export: dialect, markers, frames, rate, units, gaps.
+    #[command(after_help = "Example:\n  peristalsis inspect fixtures/p2-comma-decimal/trial.csv")]
+    Inspect(InspectArgs),
+    /// Write a synthetic trial (export + sidecar + ground truth) from a known model.
+    #[command(
+        after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
+    )]
+    Synth(SynthArgs),
+}
+
+/// A fit variant on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum VariantArg {
+    /// Q_slip only.
+    Slip,
+    /// Q_strain only.
+    Strain,
+    /// Both Q factors.
+    Both,
+    /// Both plus the strain clipping plane.
+    #[value(name = "both_clip", alias = "both-clip")]
+    BothClip,
+}
+
+impl From<VariantArg> for Variant {
+    fn from(v: VariantArg) -> Self {
+        match v {
+            VariantArg::Slip => Variant::Slip,
+            VariantArg::Strain => Variant::Strain,
+            VariantArg::Both => Variant::Both,
+            VariantArg::BothClip => Variant::BothClip,
+        }
+    }
+}
+
+/// `peristalsis analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// The export to analyze (WINanalyze CSV).
+    pub export: PathBuf,
+    /// Trial metadata; default: `<export stem>.toml` beside the export, else `trial.toml`
+    /// in its folder, else the thesis' Table 1 defaults.
+    #[arg(long, value_name = "TOML")]
+    pub meta: Option<PathBuf>,
+    /// Output folder; the trial's results go to `<out>/<trial id>/`.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Fit variants to run (repeatable or comma-separated); default all four. The
+    /// measured-strain fit (Fig. 34) always runs.
+    #[arg(long = "variant", value_enum, value_delimiter = ',')]
+    pub variants: Vec<VariantArg>,
+    /// Fit the head marker alone instead of all markers jointly.
+    #[arg(long)]
+    pub head_only: bool,
+    /// Skip the Rerun recording.
+    #[arg(long)]
+    pub no_rrd: bool,
+    /// Print the fit results as JSON on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `peristalsis inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The export to inspect.
+    pub export: PathBuf,
+    /// Trial metadata (as for `analyze`).
+    #[arg(long, value_name = "TOML")]
+    pub meta: Option<PathBuf>,
+}
+
+/// Sets up `tracing` on stderr.
+pub fn init_tracing(verbose: u8) {
+    let default = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .try_init();
+}
+
+/// Exit code of an error: 2 for bad input (an ingest error anywhere in the chain) or usage,
+/// the pipeline's own mapping otherwise, else 1.
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    if err.chain().any(|e| {
+        e.downcast_ref::<peristalsis_ingest::IngestError>()
+            .is_some()
+    }) {
+        return 2;
+    }
+    err.chain()
+        .find_map(|e| e.downcast_ref::<PipelineError>())
+        .map_or(1, PipelineError::exit_code)
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Analyze(args) => run_analyze(&args),
+        Command::Inspect(args) => run_inspect(&args),
+        Command::Synth(args) => crate::synth_cmd::run(&args),
+    }
+}
+
+fn run_analyze(args: &AnalyzeArgs) -> anyhow::Result<()> {
+    let mut options = AnalyzeOptions::default();
+    if !args.variants.is_empty() {
+        let mut variants: Vec<Variant> = args.variants.iter().map(|&v| v.into()).collect();
+        variants.sort();
+        variants.dedup();
+        options.variants = variants;
+    }
+    if args.head_only {
+        options.fit_markers = FitMarkers::Head;
+    }
+    options.write_rrd = !args.no_rrd;
+    let started = std::time::Instant::now();
+    let analysis = analyze::analyze(&args.export, args.meta.as_deref(), &options)?;
+    let dir = analysis.write(&args.out, &options)?;
+    tracing::info!(elapsed_ms = started.elapsed().as_millis() as u64, dir = %dir.display(), "analyzed");
+    if args.json {
+        let json = serde_json::to_string_pretty(&analysis.fit_json())
+            .context("serialising fit results")?;
+        println!("{json}");
+    } else {
+        print!("{}", short_table(&analysis, &dir));
+    }
+    let failed: Vec<&str> = analysis
+        .fits
+        .iter()
+        .filter(|f| !f.converged())
+        .map(|f| f.variant.name())
+        .collect();
+    if !failed.is_empty() && failed.len() == analysis.fits.len() {
+        return Err(PipelineError::Analysis {
+            path: args.export.clone(),
+            message: format!("no fit variant converged ({})", failed.join(", ")),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// The short table `analyze` prints.
+pub fn short_table(a: &analyze::Analysis, dir: &Path) -> String {
+    let d = &a.derived;
+    let mut out = format!(
+        "trial {}: {} frames, {} markers, {:.3} m/min ({:.2} body lengths/min), cycle {:.3} Hz\n",
+        a.trial_id(),
+        d.n_frames(),
+        d.markers.len(),
+        d.speed.mean_speed_m_per_min,
+        d.speed.body_lengths_per_min,
+        d.cycle.frequency_hz
+    );
+    out.push_str(&format!(
+        "{:<16} {:>10} {:>16} {:>16} {:>16} {:>12} {:>14}\n",
+        "variant", "status", "Q_strain", "Q_slip", "eps_floor", "RMSE x mm", "RMSE v mm/s"
+    ));
+    for row in a.fit_rows() {
+        let est = |e: Option<peristalsis_reports::Estimate>| match e {
+            Some(e) => match e.std_error {
+                Some(se) => format!("{:.4}±{:.4}", e.value, se),
+                None => format!("{:.4}", e.value),
+            },
+            None => "-".into(),
+        };
+        if let Some(reason) = &row.failure {
+            out.push_str(&format!("{:<16} {:>10}  {reason}\n", row.variant, "FAILED"));
+            continue;
+        }
+        out.push_str(&format!(
+            "{:<16} {:>10} {:>16} {:>16} {:>16} {:>12} {:>14.2}\n",
+            row.variant,
+            "ok",
+            est(row.q_strain),
+            est(row.q_slip),
+            est(row.eps_floor),
+            row.rmse_position_m
+                .map_or("-".into(), |r| format!("{:.3}", r * 1e3)),
+            row.rmse_velocity_mps * 1e3
+        ));
+    }
+    for w in a.warnings() {
+        out.push_str(&format!("warning: {w}\n"));
+    }
+    out.push_str(&format!("results: {}\n", dir.display()));
+    out
+}
+
+fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {
+    let report = peristalsis_ingest::inspect(&args.export, args.meta.as_deref())?;
+    print!("{report}");
+    Ok(())
+}
+
+/// Reads a sidecar given on the command line, else the defaults.
+pub fn meta_or_default(path: Option<&Path>) -> Result<TrialMeta, PipelineError> {
+    match path {
+        Some(p) => Ok(TrialMeta::from_file(p)?),
+        None => Ok(TrialMeta::default()),
+    }
+}

@@ -1,0 +1,16 @@
+//! The stages of the peristalsis pipeline and the `peristalsis` command.
+//!
+//! `analyze` = ingest ([`peristalsis_ingest`]) -> [`derive`] -> fit
+//! ([`peristalsis_models::fit`]) -> outputs (Parquet, JSON, Markdown, Rerun `.rrd`).
+
+pub mod analyze;
+pub mod cli;
+pub mod derive;
+pub mod error;
+pub mod output;
+pub mod record;
+pub mod synth;
+pub mod synth_cmd;
+
+pub use analyze::{Analysis, AnalyzeOptions, analyze};
+pub use error::PipelineError;

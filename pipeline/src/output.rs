@@ -1,0 +1,173 @@
+//! Atomic output: every trial folder is built in a temporary sibling and renamed into place.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use polars::prelude::*;
+
+use crate::analyze::Analysis;
+use crate::error::PipelineError;
+
+pub(crate) fn polars_err(path: &Path, e: PolarsError) -> PipelineError {
+    PipelineError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn io_err(path: &Path, e: std::io::Error) -> PipelineError {
+    PipelineError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes `bytes` to `path` (inside a temporary folder, so no rename is needed here).
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
+    let mut file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
+    file.write_all(bytes).map_err(|e| io_err(path, e))?;
+    file.sync_all().map_err(|e| io_err(path, e))
+}
+
+/// Writes a DataFrame as Parquet.
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), PipelineError> {
+    let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
+    ParquetWriter::new(file)
+        .finish(df)
+        .map_err(|e| polars_err(path, e))?;
+    Ok(())
+}
+
+/// Writes a file atomically: temporary file in the same folder, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| io_err(dir, e))?;
+    tmp.write_all(bytes).map_err(|e| io_err(path, e))?;
+    tmp.as_file().sync_all().map_err(|e| io_err(path, e))?;
+    set_public(tmp.path(), 0o644).map_err(|e| io_err(path, e))?;
+    tmp.persist(path).map_err(|e| io_err(path, e.error))?;
+    Ok(())
+}
+
+/// Gives a temporary file or folder the permissions of one made by `File::create` /
+/// `create_dir` under a usual umask.
+fn set_public(path: &Path, mode: u32) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (path, mode);
+        Ok(())
+    }
+}
+
+/// Builds `<out_dir>/<name>` by running `fill` on a fresh temporary folder inside `out_dir`
+/// and renaming it into place; an existing folder is replaced only once the new one is
+/// complete. On error nothing is left behind.
+pub fn write_trial_dir(
+    out_dir: &Path,
+    name: &str,
+    fill: impl FnOnce(&Path) -> Result<(), PipelineError>,
+) -> Result<PathBuf, PipelineError> {
+    let created_out = !out_dir.exists();
+    std::fs::create_dir_all(out_dir).map_err(|e| io_err(out_dir, e))?;
+    let cleanup_out = || {
+        if created_out {
+            let _ = std::fs::remove_dir(out_dir);
+        }
+    };
+    let tmp = match tempfile::Builder::new()
+        .prefix(&format!(".{name}.tmp"))
+        .tempdir_in(out_dir)
+    {
+        Ok(t) => t,
+        Err(e) => {
+            cleanup_out();
+            return Err(io_err(out_dir, e));
+        }
+    };
+    if let Err(e) = fill(tmp.path()) {
+        drop(tmp);
+        cleanup_out();
+        return Err(e);
+    }
+    let target = out_dir.join(name);
+    // Temporary folders are private (0700); results are not.
+    if let Err(e) = set_public(tmp.path(), 0o755) {
+        drop(tmp);
+        cleanup_out();
+        return Err(io_err(&target, e));
+    }
+    let staged = tmp.keep();
+    if target.exists() {
+        let old = out_dir.join(format!(".{name}.old-{}", std::process::id()));
+        std::fs::rename(&target, &old).map_err(|e| io_err(&target, e))?;
+        std::fs::rename(&staged, &target).map_err(|e| io_err(&target, e))?;
+        let _ = std::fs::remove_dir_all(&old);
+    } else {
+        std::fs::rename(&staged, &target).map_err(|e| io_err(&target, e))?;
+    }
+    Ok(target)
+}
+
+/// `derived.parquet`: one row per frame and marker (head to tail), with the marker's
+/// velocity, local strain and contact, and the segment from this marker to the next one
+/// (null for the tail marker).
+pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
+    let d = &a.derived;
+    let (nf, nm) = (d.n_frames(), d.markers.len());
+    let n = nf * nm;
+    let opt = |v: f64| v.is_finite().then_some(v);
+    let mut frame = Vec::with_capacity(n);
+    let mut time = Vec::with_capacity(n);
+    let mut marker = Vec::with_capacity(n);
+    let mut x = Vec::with_capacity(n);
+    let mut y = Vec::with_capacity(n);
+    let mut v = Vec::with_capacity(n);
+    let mut strain = Vec::with_capacity(n);
+    let mut contact = Vec::with_capacity(n);
+    let mut seg_len = Vec::with_capacity(n);
+    let mut seg_strain = Vec::with_capacity(n);
+    let mut seg_rest = Vec::with_capacity(n);
+    for f in 0..nf {
+        for m in 0..nm {
+            frame.push(d.frame[f]);
+            time.push(d.time_s[f]);
+            marker.push(d.markers[m].as_str());
+            x.push(opt(d.x_m[m][f]));
+            y.push(opt(d.y_m[m][f]));
+            v.push(opt(d.marker_velocity_mps[m][f]));
+            strain.push(opt(d.marker_strain[m][f]));
+            contact.push(d.x_m[m][f].is_finite().then_some(d.contact[m][f]));
+            let seg = (m + 1 < nm).then_some(m);
+            seg_len.push(seg.and_then(|s| opt(d.segment_length_m[s][f])));
+            seg_strain.push(seg.and_then(|s| opt(d.segment_strain[s][f])));
+            seg_rest.push(seg.map(|s| d.segment_rest_length_m[s]));
+        }
+    }
+    let trial = vec![a.trial_id(); n];
+    DataFrame::new(
+        n,
+        vec![
+            Column::new("trial".into(), trial),
+            Column::new("frame".into(), frame),
+            Column::new("time_s".into(), time),
+            Column::new("marker".into(), marker),
+            Column::new("x_m".into(), x),
+            Column::new("y_m".into(), y),
+            Column::new("velocity_mps".into(), v),
+            Column::new("local_strain".into(), strain),
+            Column::new("contact".into(), contact),
+            Column::new("segment_length_m".into(), seg_len),
+            Column::new("segment_strain".into(), seg_strain),
+            Column::new("segment_rest_length_m".into(), seg_rest),
+        ],
+    )
+}

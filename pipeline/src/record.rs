@@ -1,0 +1,1510 @@
+//! Rerun recording of one analyzed trial, written headless to an `.rrd` file.
+//!
+//! [`write_rrd`] logs everything through a [`re_sdk::RecordingStream`] whose only sink encodes
+//! the messages, as the SDK hands them over, into a temporary file next to the destination; once
+//! the stream is flushed and dropped, the end-of-stream marker and RRD footer are written, the
+//! file is fsynced and renamed onto the destination. A reader never sees a half-written file,
+//! and every I/O or encoding error is reported (the SDK's own `FileSink` only logs errors it
+//! meets while writing the footer, and writes the footer only when the sink is dropped).
+//!
+//! All per-frame data is sent column-wise with [`re_sdk::RecordingStream::send_columns`]: one call
+//! (one chunk) per entity, never one call per frame.
+//!
+//! [`read_rrd_summary`] decodes such a file back into per-entity row counts and timelines.
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, PoisonError};
+
+use re_sdk::blueprint::components::{ViewClass, ViewFit};
+use re_sdk::blueprint::{
+    Blueprint, BlueprintActivation, Horizontal, Spatial2DView, Tabs, TensorView, TextDocumentView,
+    TimeSeriesView, Vertical,
+};
+use re_sdk::external::arrow::array::StringArray;
+use re_sdk::external::re_log_encoding::{CrateVersion, EncodeError, Encoder, EncodingOptions};
+use re_sdk::external::re_log_types::BlueprintActivationCommand;
+use re_sdk::log::{Chunk, LogMsg, RowId, TimeColumn};
+use re_sdk::sink::{CallbackSink, LogSink, SinkFlushError};
+use re_sdk::{
+    EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, RecordingStreamError,
+    SerializationError, SerializedComponentBatch, SerializedComponentColumn, StoreId, StoreKind,
+    TimePoint, Timeline,
+};
+use re_sdk_types::archetypes::{
+    LineStrips2D, Points2D, Scalars, SeriesLines, Tensor, TextDocument, Transform3D,
+};
+use re_sdk_types::blueprint::archetypes::{TensorScalarMapping, TensorViewFit, ViewBlueprint};
+use re_sdk_types::components::{Color, Colormap, LineStrip2D, Radius, ValueRange};
+use re_sdk_types::datatypes::{TensorBuffer, TensorData};
+
+#[path = "rrd_read.rs"]
+mod rrd_read;
+
+pub use rrd_read::{EntitySummary, RrdSummary, read_rrd_summary};
+
+/// Application id of every recording written by this module.
+pub const APPLICATION_ID: &str = "peristalsis";
+
+/// Name of the duration timeline (seconds from the first frame, from [`RecordingInput::time_s`]).
+pub const TIMELINE_TIME: &str = "time";
+
+/// Name of the sequence timeline (frame numbers, from [`RecordingInput::frame`]).
+pub const TIMELINE_FRAME: &str = "frame";
+
+/// Entity of the per-frame marker points.
+pub const ENTITY_MARKERS: &str = "markers";
+
+/// Entity of the per-frame body polyline.
+pub const ENTITY_BODY: &str = "body";
+
+/// Entity of the segment × frame strain tensor.
+pub const ENTITY_KYMOGRAPH: &str = "strain/kymograph";
+
+/// Entity of the fit table text document.
+pub const ENTITY_FIT: &str = "fit";
+
+/// Entity of the trial metadata text document.
+pub const ENTITY_METADATA: &str = "metadata";
+
+/// Name of the measured (as opposed to fitted) head series.
+pub const MEASURED_SERIES: &str = "measured";
+
+/// A fitted model curve for the head, one per fit variant.
+#[derive(Debug, Clone)]
+pub struct FittedHeadCurve {
+    /// Stable variant name (`slip`, `strain`, `both`, `both_clip`, `measured_strain`).
+    pub variant: String,
+    /// Model head position per frame, metres (NaN where undefined).
+    pub head_x_m: Vec<f64>,
+    /// Model head velocity per frame, metres per second.
+    pub head_velocity_mps: Vec<f64>,
+}
+
+/// Everything the recording shows, as plain slices (no polars/arrow types cross here).
+#[derive(Debug, Clone)]
+pub struct RecordingInput<'a> {
+    /// Trial identifier (also the recording name; the application id is [`APPLICATION_ID`]).
+    pub trial_id: &'a str,
+    /// Time of each frame, seconds from the first frame.
+    pub time_s: &'a [f64],
+    /// Frame number of each frame.
+    pub frame: &'a [u32],
+    /// Marker names, head first.
+    pub markers: &'a [String],
+    /// `x_m[marker][frame]`, metres along the direction of travel; NaN in gaps.
+    pub x_m: &'a [Vec<f64>],
+    /// `y_m[marker][frame]`, metres above the ground; NaN in gaps.
+    pub y_m: &'a [Vec<f64>],
+    /// `segment_strain[segment][frame]` (segment i joins markers i and i+1), NaN in gaps.
+    pub segment_strain: &'a [Vec<f64>],
+    /// `marker_velocity_mps[marker][frame]`, smoothed x velocity, NaN in gaps.
+    pub marker_velocity_mps: &'a [Vec<f64>],
+    /// `contact[marker][frame]`: marker on the ground.
+    pub contact: &'a [Vec<bool>],
+    /// Measured head position per frame, metres (NaN in gaps).
+    pub head_x_m: &'a [f64],
+    /// Measured head velocity per frame, metres per second.
+    pub head_velocity_mps: &'a [f64],
+    /// Model curves of each converged fit variant.
+    pub fitted: &'a [FittedHeadCurve],
+    /// The fit table as Markdown.
+    pub fit_table_markdown: &'a str,
+    /// Trial metadata and warnings as Markdown.
+    pub metadata_markdown: &'a str,
+}
+
+impl RecordingInput<'_> {
+    /// Number of frames (rows of every per-frame series).
+    pub fn num_frames(&self) -> usize {
+        self.time_s.len()
+    }
+
+    /// Checks that every per-frame series has one value per frame and every per-marker table one
+    /// row per marker, and that the frame times are finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.num_frames();
+        let m = self.markers.len();
+        if self.frame.len() != n {
+            return Err(format!(
+                "frame has {} entries but time_s has {n}",
+                self.frame.len()
+            ));
+        }
+        if let Some(i) = self.time_s.iter().position(|t| !t.is_finite()) {
+            return Err(format!("time_s[{i}] is not finite"));
+        }
+        check_table("x_m", self.x_m, m, n)?;
+        check_table("y_m", self.y_m, m, n)?;
+        check_table("marker_velocity_mps", self.marker_velocity_mps, m, n)?;
+        check_table("contact", self.contact, m, n)?;
+        if self.segment_strain.len() > m.saturating_sub(1) {
+            return Err(format!(
+                "segment_strain has {} segments but {m} markers allow at most {}",
+                self.segment_strain.len(),
+                m.saturating_sub(1)
+            ));
+        }
+        check_table(
+            "segment_strain",
+            self.segment_strain,
+            self.segment_strain.len(),
+            n,
+        )?;
+        check_len("head_x_m", self.head_x_m.len(), n)?;
+        check_len("head_velocity_mps", self.head_velocity_mps.len(), n)?;
+        for curve in self.fitted {
+            check_len(
+                &format!("fitted[{}].head_x_m", curve.variant),
+                curve.head_x_m.len(),
+                n,
+            )?;
+            check_len(
+                &format!("fitted[{}].head_velocity_mps", curve.variant),
+                curve.head_velocity_mps.len(),
+                n,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+fn check_len(what: &str, len: usize, num_frames: usize) -> Result<(), String> {
+    if len == num_frames {
+        Ok(())
+    } else {
+        Err(format!("{what} has {len} frames, expected {num_frames}"))
+    }
+}
+
+fn check_table<T>(
+    what: &str,
+    table: &[Vec<T>],
+    num_rows: usize,
+    num_frames: usize,
+) -> Result<(), String> {
+    if table.len() != num_rows {
+        return Err(format!(
+            "{what} has {} rows, expected {num_rows}",
+            table.len()
+        ));
+    }
+    for (i, row) in table.iter().enumerate() {
+        check_len(&format!("{what}[{i}]"), row.len(), num_frames)?;
+    }
+    Ok(())
+}
+
+/// Failure to write (or read back) a trial recording; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The input slices are inconsistent (wrong lengths, non-finite times, …).
+    #[error("invalid recording input for {path}: {reason}")]
+    InvalidInput {
+        /// Destination file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The Rerun SDK rejected the data or could not start its pipeline.
+    #[error("rerun SDK error while recording {path}: {source}")]
+    Sdk {
+        /// Destination file.
+        path: PathBuf,
+        /// SDK error.
+        #[source]
+        source: Box<RecordingStreamError>,
+    },
+    /// A component batch could not be serialized or partitioned into columns.
+    #[error("failed to serialize {what} for {path}: {source}")]
+    Serialization {
+        /// Destination file.
+        path: PathBuf,
+        /// Which entity/archetype.
+        what: String,
+        /// Serialization error.
+        #[source]
+        source: SerializationError,
+    },
+    /// Flushing the recording pipeline failed.
+    #[error("failed to flush the recording pipeline for {path}: {source}")]
+    Flush {
+        /// Destination file.
+        path: PathBuf,
+        /// Flush error.
+        #[source]
+        source: SinkFlushError,
+    },
+    /// The rerun test hook `_RERUN_TEST_FORCE_SAVE` would redirect the recording elsewhere.
+    #[error("refusing to record {path}: _RERUN_TEST_FORCE_SAVE redirects recordings to {forced}")]
+    SinkForced {
+        /// Destination file.
+        path: PathBuf,
+        /// Path that the environment variable forces.
+        forced: String,
+    },
+    /// The default blueprint could not be built.
+    #[error("failed to build the blueprint for {path}: {message}")]
+    Blueprint {
+        /// Destination file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// Encoding the log messages to the RRD format failed.
+    #[error("failed to encode {path}: {source}")]
+    Encode {
+        /// Destination (or source) file.
+        path: PathBuf,
+        /// Encoder error.
+        #[source]
+        source: EncodeError,
+    },
+    /// Reading an RRD file failed.
+    #[error("failed to decode {path}: {message}")]
+    Decode {
+        /// File being read.
+        path: PathBuf,
+        /// Decoder error.
+        message: String,
+    },
+    /// File-system error (temporary file, write, fsync, rename, open).
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        /// File concerned.
+        path: PathBuf,
+        /// I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl RecordError {
+    fn sdk(path: &Path, source: RecordingStreamError) -> Self {
+        Self::Sdk {
+            path: path.to_owned(),
+            source: Box::new(source),
+        }
+    }
+
+    fn serialization(path: &Path, what: &str, source: SerializationError) -> Self {
+        Self::Serialization {
+            path: path.to_owned(),
+            what: what.to_owned(),
+            source,
+        }
+    }
+
+    fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_owned(),
+            source,
+        }
+    }
+
+    fn encode(path: &Path, source: EncodeError) -> Self {
+        Self::Encode {
+            path: path.to_owned(),
+            source,
+        }
+    }
+}
+
+// --- Okabe–Ito colour-blind-safe palette (black left out: invisible on the dark viewer) ---
+
+/// Okabe–Ito colours in the order series are coloured.
+const SERIES_PALETTE_RGB: [(u8, u8, u8); 7] = [
+    (0xE6, 0x9F, 0x00), // orange
+    (0x56, 0xB4, 0xE9), // sky blue
+    (0x00, 0x9E, 0x73), // bluish green
+    (0xF0, 0xE4, 0x42), // yellow
+    (0xCC, 0x79, 0xA7), // reddish purple
+    (0x00, 0x72, 0xB2), // blue
+    (0xD5, 0x5E, 0x00), // vermillion
+];
+/// Markers touching the ground: Okabe–Ito vermillion.
+const CONTACT_RGB: (u8, u8, u8) = (0xD5, 0x5E, 0x00);
+/// Markers off the ground: Okabe–Ito sky blue.
+const FREE_RGB: (u8, u8, u8) = (0x56, 0xB4, 0xE9);
+/// Body polyline and measured series: light grey, neutral next to the palette.
+const NEUTRAL_RGB: (u8, u8, u8) = (0xDD, 0xDD, 0xDD);
+
+const MARKER_RADIUS_UI_PT: f32 = 5.0;
+const BODY_RADIUS_UI_PT: f32 = 1.5;
+const MEASURED_LINE_WIDTH_UI_PT: f32 = 2.5;
+const MODEL_LINE_WIDTH_UI_PT: f32 = 1.5;
+const SERIES_LINE_WIDTH_UI_PT: f32 = 1.5;
+
+fn rgb(c: (u8, u8, u8)) -> Color {
+    Color::from_rgb(c.0, c.1, c.2)
+}
+
+fn palette(i: usize) -> Color {
+    rgb(SERIES_PALETTE_RGB[i % SERIES_PALETTE_RGB.len()])
+}
+
+/// `prefix/<name>` with `name` escaped as a single path part.
+fn child_path(prefix: &[&str], name: &str) -> EntityPath {
+    let mut parts: Vec<EntityPathPart> = prefix.iter().map(|p| EntityPathPart::new(*p)).collect();
+    parts.push(EntityPathPart::new(name));
+    EntityPath::new(parts)
+}
+
+/// Entity of the strain series of segment `segment` (`strain/segment_<i>`).
+pub fn strain_segment_entity(segment: usize) -> EntityPath {
+    child_path(&["strain"], &format!("segment_{segment}"))
+}
+
+/// Entity of the velocity series of a marker (`velocity/<marker>`).
+pub fn marker_velocity_entity(marker: &str) -> EntityPath {
+    child_path(&["velocity"], marker)
+}
+
+/// Entity of a head position series (`head/position/<series>`, `measured` or a fit variant).
+pub fn head_position_entity(series: &str) -> EntityPath {
+    child_path(&["head", "position"], series)
+}
+
+/// Entity of a head velocity series (`head/velocity/<series>`, `measured` or a fit variant).
+pub fn head_velocity_entity(series: &str) -> EntityPath {
+    child_path(&["head", "velocity"], series)
+}
+
+/// Writes the recording of one trial to `path`, atomically.
+///
+/// The data is encoded into a temporary file in the destination's directory, which is flushed,
+/// fsynced and then renamed onto `path`; on error the temporary file is removed and `path` is
+/// left untouched. The recording has application id [`APPLICATION_ID`], recording name
+/// [`RecordingInput::trial_id`], the timelines [`TIMELINE_TIME`] (duration) and
+/// [`TIMELINE_FRAME`] (sequence), and a default blueprint (the viewer uses it unless it already
+/// has a layout of its own for [`APPLICATION_ID`]; "reset blueprint" brings it back).
+pub fn write_rrd(path: &Path, input: &RecordingInput<'_>) -> Result<(), RecordError> {
+    input
+        .validate()
+        .map_err(|reason| RecordError::InvalidInput {
+            path: path.to_owned(),
+            reason,
+        })?;
+    if let Some(forced) = re_sdk::forced_sink_path() {
+        return Err(RecordError::SinkForced {
+            path: path.to_owned(),
+            forced,
+        });
+    }
+    let blueprint = blueprint_messages(path)?;
+    let target = AtomicFile::create(path)?;
+    let file = target
+        .file
+        .as_file()
+        .try_clone()
+        .map_err(|err| RecordError::io(target.file.path(), err))?;
+    encode_trial(path, input, blueprint, file)?;
+    target.commit(path)
+}
+
+/// The default blueprint followed by its activation command, or nothing when `RERUN=off`.
+///
+/// The SDK builds blueprints through an internal stream that honours `RERUN=off` (and then
+/// panics), so the blueprint is only attached while logging is enabled.
+fn blueprint_messages(path: &Path) -> Result<Vec<LogMsg>, RecordError> {
+    if re_sdk::decide_logging_enabled(true) {
+        let (mut messages, activation) = blueprint_template(path)?.instantiate();
+        messages.push(LogMsg::BlueprintActivationCommand(activation));
+        Ok(messages)
+    } else {
+        tracing::warn!(
+            path = %path.display(),
+            "RERUN=off: writing the recording without its default blueprint"
+        );
+        Ok(Vec::new())
+    }
+}
+
+/// Logs the trial and encodes it, blueprint first, footer last, into `file` (flushed).
+fn encode_trial(
+    path: &Path,
+    input: &RecordingInput<'_>,
+    blueprint: Vec<LogMsg>,
+    file: std::fs::File,
+) -> Result<(), RecordError> {
+    let encoder = Encoder::new_eager(
+        CrateVersion::LOCAL,
+        EncodingOptions::PROTOBUF_COMPRESSED,
+        BufWriter::new(file),
+    )
+    .map_err(|err| RecordError::encode(path, err))?;
+    let state = Arc::new(Mutex::new(StreamingEncoder {
+        encoder: Some(encoder),
+        blueprint,
+        wrote_store_info: false,
+        error: None,
+    }));
+    let sink_state = Arc::clone(&state);
+    let sink = CallbackSink::new(move |msgs: &[LogMsg]| {
+        let mut state = sink_state.lock().unwrap_or_else(PoisonError::into_inner);
+        for msg in msgs {
+            state.append(msg);
+        }
+    });
+
+    let rec = stream_into(
+        path,
+        RecordingStreamBuilder::new(APPLICATION_ID).recording_name(input.trial_id),
+        sink,
+    )?;
+    log_trial(path, &rec, input)?;
+    finish_stream(path, rec)?;
+
+    let mut state = state.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(err) = state.error.take() {
+        return Err(RecordError::encode(path, err));
+    }
+    let Some(mut encoder) = state.encoder.take() else {
+        return Err(RecordError::encode(path, EncodeError::AlreadyUnwrapped));
+    };
+    drop(state);
+    // Writes the end-of-stream marker and the footer (RRD manifest).
+    encoder
+        .finish()
+        .map_err(|err| RecordError::encode(path, err))?;
+    let writer = encoder
+        .into_inner()
+        .map_err(|err| RecordError::encode(path, err))?;
+    writer
+        .into_inner()
+        .map_err(|err| RecordError::io(path, err.into_error()))?;
+    Ok(())
+}
+
+/// Encodes log messages as the SDK's forwarding thread hands them over (overlapping encoding
+/// with logging), in file order: the recording's `SetStoreInfo`, then the blueprint and its
+/// activation command, then the recording's data. The blueprint goes first, as
+/// `RecordingStream::save` does it: the viewer only applies a default blueprint that it has
+/// received before it starts building views for the data.
+struct StreamingEncoder {
+    encoder: Option<Encoder<BufWriter<std::fs::File>>>,
+    /// Blueprint messages, written right after the recording's `SetStoreInfo`.
+    blueprint: Vec<LogMsg>,
+    wrote_store_info: bool,
+    /// First encoding error; everything after it is dropped.
+    error: Option<EncodeError>,
+}
+
+impl StreamingEncoder {
+    fn append(&mut self, msg: &LogMsg) {
+        if self.error.is_some() {
+            return;
+        }
+        let Some(encoder) = self.encoder.as_mut() else {
+            return;
+        };
+        let is_store_info = matches!(msg, LogMsg::SetStoreInfo(_));
+        if is_store_info && self.wrote_store_info {
+            return; // Re-sent when a sink is swapped: once is enough.
+        }
+        let mut result = encoder.append(msg).map(drop);
+        if is_store_info {
+            self.wrote_store_info = true;
+            for blueprint_msg in std::mem::take(&mut self.blueprint) {
+                result = result.and_then(|()| encoder.append(&blueprint_msg).map(drop));
+            }
+        }
+        if let Err(err) = result {
+            self.error = Some(err);
+        }
+    }
+}
+
+/// A temporary file next to the destination, renamed onto it by [`AtomicFile::commit`] and
+/// removed if dropped before.
+struct AtomicFile {
+    file: tempfile::NamedTempFile,
+    dir: PathBuf,
+}
+
+impl AtomicFile {
+    fn create(path: &Path) -> Result<Self, RecordError> {
+        let dir = match path.parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => dir,
+            _ => Path::new("."),
+        };
+        let file_name = path
+            .file_name()
+            .map(|name| name.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "recording.rrd".to_owned());
+        let prefix = format!(".{file_name}.");
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(&prefix).suffix(".tmp");
+        // Temporary files default to 0o600; the recording gets the mode `File::create` gives.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt as _;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let file = builder
+            .tempfile_in(dir)
+            .map_err(|err| RecordError::io(dir, err))?;
+        Ok(Self {
+            file,
+            dir: dir.to_owned(),
+        })
+    }
+
+    /// Fsyncs the temporary file and renames it onto `path`.
+    fn commit(self, path: &Path) -> Result<(), RecordError> {
+        self.file
+            .as_file()
+            .sync_all()
+            .map_err(|err| RecordError::io(self.file.path(), err))?;
+        self.file
+            .persist(path)
+            .map_err(|err| RecordError::io(path, err.error))?;
+        // Make the rename durable (best effort: not every platform can fsync a directory).
+        if let Ok(dir) = std::fs::File::open(&self.dir) {
+            dir.sync_all().ok();
+        }
+        Ok(())
+    }
+}
+
+/// A sink that appends every message to a shared buffer, and that buffer.
+fn collecting_sink() -> (CallbackSink, Arc<Mutex<Vec<LogMsg>>>) {
+    let collected: Arc<Mutex<Vec<LogMsg>>> = Arc::default();
+    let buffer = Arc::clone(&collected);
+    let sink = CallbackSink::new(move |msgs: &[LogMsg]| {
+        buffer
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .extend_from_slice(msgs);
+    });
+    (sink, collected)
+}
+
+/// A recording stream (logging forced on, whatever `RERUN` says) whose only sink is `sink`.
+fn stream_into(
+    path: &Path,
+    builder: RecordingStreamBuilder,
+    sink: CallbackSink,
+) -> Result<RecordingStream, RecordError> {
+    let sinks: Vec<Box<dyn LogSink>> = vec![Box::new(sink)];
+    builder
+        .enabled(true)
+        .set_sinks(sinks)
+        .map_err(|err| RecordError::sdk(path, err))
+}
+
+/// Flushes `rec` and drops it: once this returns, every message has reached the sink.
+fn finish_stream(path: &Path, rec: RecordingStream) -> Result<(), RecordError> {
+    rec.flush_blocking().map_err(|source| RecordError::Flush {
+        path: path.to_owned(),
+        source,
+    })?;
+    // Dropping the last handle joins the batcher and forwarding threads.
+    drop(rec);
+    Ok(())
+}
+
+/// The default blueprint's messages, captured once per process.
+///
+/// `Blueprint::send` in re_sdk 0.36.3 serializes the blueprint through an internal memory
+/// stream that is never shut down (its storage keeps the stream alive: two threads leak per
+/// call), so the blueprint is serialized once and replayed, under a fresh blueprint store id,
+/// into every recording.
+#[derive(Debug)]
+struct BlueprintTemplate {
+    /// `SetStoreInfo` and chunks of the blueprint store.
+    messages: Vec<LogMsg>,
+    /// Activation command sent after the blueprint.
+    activation: BlueprintActivationCommand,
+}
+
+static BLUEPRINT_TEMPLATE: Mutex<Option<Arc<BlueprintTemplate>>> = Mutex::new(None);
+
+fn blueprint_template(path: &Path) -> Result<Arc<BlueprintTemplate>, RecordError> {
+    let mut cached = BLUEPRINT_TEMPLATE
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner);
+    if let Some(template) = cached.as_ref() {
+        return Ok(Arc::clone(template));
+    }
+    let template = Arc::new(BlueprintTemplate::capture(path)?);
+    *cached = Some(Arc::clone(&template));
+    Ok(template)
+}
+
+impl BlueprintTemplate {
+    fn capture(path: &Path) -> Result<Self, RecordError> {
+        let (sink, collected) = collecting_sink();
+        let capture = stream_into(
+            path,
+            RecordingStreamBuilder::new(APPLICATION_ID).send_properties(false),
+            sink,
+        )?;
+        // Default (not active) blueprint: a layout the user changed is kept; "reset blueprint"
+        // in the viewer brings this one back.
+        let activation = BlueprintActivation {
+            make_active: false,
+            make_default: true,
+        };
+        default_blueprint()
+            .send(&capture, activation)
+            .map_err(|err| RecordError::sdk(path, err))?;
+        let mut messages = Vec::new();
+        let mut activation = None;
+        finish_stream(path, capture)?;
+        let captured =
+            std::mem::take(&mut *collected.lock().unwrap_or_else(PoisonError::into_inner));
+        for msg in captured {
+            match msg {
+                LogMsg::BlueprintActivationCommand(cmd) => activation = Some(cmd),
+                // The SDK's internal stream announces the blueprint store twice; once is enough.
+                LogMsg::SetStoreInfo(_)
+                    if messages
+                        .iter()
+                        .any(|m: &LogMsg| matches!(m, LogMsg::SetStoreInfo(_))) => {}
+                msg if msg.store_id().kind() == StoreKind::Blueprint => messages.push(msg),
+                _ => {} // The capturing recording's own `SetStoreInfo`.
+            }
+        }
+        let properties =
+            kymograph_view_properties(&messages).map_err(|message| RecordError::Blueprint {
+                path: path.to_owned(),
+                message,
+            })?;
+        messages.extend(properties);
+        match activation {
+            Some(activation) if !messages.is_empty() => Ok(Self {
+                messages,
+                activation,
+            }),
+            _ => Err(RecordError::Blueprint {
+                path: path.to_owned(),
+                message: "the SDK produced no blueprint messages".to_owned(),
+            }),
+        }
+    }
+
+    /// The blueprint messages and activation command under a fresh blueprint store id.
+    fn instantiate(&self) -> (Vec<LogMsg>, BlueprintActivationCommand) {
+        let id = StoreId::random(StoreKind::Blueprint, APPLICATION_ID);
+        let messages = self
+            .messages
+            .iter()
+            .map(|msg| match msg {
+                LogMsg::SetStoreInfo(info) => {
+                    let mut info = info.clone();
+                    info.info.store_id = id.clone();
+                    LogMsg::SetStoreInfo(info)
+                }
+                LogMsg::ArrowMsg(_, arrow_msg) => LogMsg::ArrowMsg(id.clone(), arrow_msg.clone()),
+                LogMsg::BlueprintActivationCommand(cmd) => {
+                    let mut cmd = cmd.clone();
+                    cmd.blueprint_id = id.clone();
+                    LogMsg::BlueprintActivationCommand(cmd)
+                }
+            })
+            .collect();
+        let mut activation = self.activation.clone();
+        activation.blueprint_id = id;
+        (messages, activation)
+    }
+}
+
+/// The two index columns (`time`, `frame`) restricted to the frames in `rows`.
+fn index_columns(input: &RecordingInput<'_>, rows: &[usize]) -> [TimeColumn; 2] {
+    [
+        TimeColumn::new_duration_secs(TIMELINE_TIME, rows.iter().map(|&i| input.time_s[i])),
+        TimeColumn::new_sequence(
+            TIMELINE_FRAME,
+            rows.iter().map(|&i| i64::from(input.frame[i])),
+        ),
+    ]
+}
+
+/// Logs the whole trial into `rec`.
+fn log_trial(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
+    let all_frames: Vec<usize> = (0..input.num_frames()).collect();
+    if !all_frames.is_empty() {
+        log_markers(path, rec, input, &all_frames)?;
+        log_body(path, rec, input, &all_frames)?;
+        // 2-D views draw y downwards (image convention); flip the display so that "above the
+        // ground" is up. The logged positions stay (x_m, y_m).
+        let flip_y = Transform3D::from_scale((1.0, -1.0, 1.0));
+        for entity in [ENTITY_MARKERS, ENTITY_BODY] {
+            rec.log_static(entity, &flip_y)
+                .map_err(|err| RecordError::sdk(path, err))?;
+        }
+    }
+
+    let num_segments = input.segment_strain.len();
+    for (segment, strain) in input.segment_strain.iter().enumerate() {
+        let name = match (input.markers.get(segment), input.markers.get(segment + 1)) {
+            (Some(a), Some(b)) => format!("segment {segment} ({a}–{b})"),
+            _ => format!("segment {segment}"),
+        };
+        let style = SeriesLines::new()
+            .with_names([name])
+            .with_colors([palette(segment)])
+            .with_widths([SERIES_LINE_WIDTH_UI_PT]);
+        log_series(
+            path,
+            rec,
+            input,
+            strain_segment_entity(segment),
+            strain,
+            &style,
+        )?;
+    }
+    log_kymograph(path, rec, input, num_segments)?;
+
+    for (k, (marker, velocity)) in input
+        .markers
+        .iter()
+        .zip(input.marker_velocity_mps)
+        .enumerate()
+    {
+        let style = SeriesLines::new()
+            .with_names([marker.as_str()])
+            .with_colors([palette(k)])
+            .with_widths([SERIES_LINE_WIDTH_UI_PT]);
+        log_series(
+            path,
+            rec,
+            input,
+            marker_velocity_entity(marker),
+            velocity,
+            &style,
+        )?;
+    }
+
+    let measured_style = SeriesLines::new()
+        .with_names([MEASURED_SERIES])
+        .with_colors([rgb(NEUTRAL_RGB)])
+        .with_widths([MEASURED_LINE_WIDTH_UI_PT]);
+    log_series(
+        path,
+        rec,
+        input,
+        head_position_entity(MEASURED_SERIES),
+        input.head_x_m,
+        &measured_style,
+    )?;
+    log_series(
+        path,
+        rec,
+        input,
+        head_velocity_entity(MEASURED_SERIES),
+        input.head_velocity_mps,
+        &measured_style,
+    )?;
+    for (v, curve) in input.fitted.iter().enumerate() {
+        let style = SeriesLines::new()
+            .with_names([curve.variant.as_str()])
+            .with_colors([palette(v)])
+            .with_widths([MODEL_LINE_WIDTH_UI_PT]);
+        log_series(
+            path,
+            rec,
+            input,
+            head_position_entity(&curve.variant),
+            &curve.head_x_m,
+            &style,
+        )?;
+        log_series(
+            path,
+            rec,
+            input,
+            head_velocity_entity(&curve.variant),
+            &curve.head_velocity_mps,
+            &style,
+        )?;
+    }
+
+    rec.log_static(
+        ENTITY_FIT,
+        &TextDocument::from_markdown(input.fit_table_markdown),
+    )
+    .map_err(|err| RecordError::sdk(path, err))?;
+    rec.log_static(
+        ENTITY_METADATA,
+        &TextDocument::from_markdown(input.metadata_markdown),
+    )
+    .map_err(|err| RecordError::sdk(path, err))?;
+    Ok(())
+}
+
+fn send_columns(
+    path: &Path,
+    rec: &RecordingStream,
+    entity: impl Into<EntityPath>,
+    indexes: [TimeColumn; 2],
+    columns: Vec<SerializedComponentColumn>,
+) -> Result<(), RecordError> {
+    rec.send_columns(entity, indexes, columns)
+        .map_err(|err| RecordError::sdk(path, err))
+}
+
+/// `markers`: one `Points2D` row per frame, gaps omitted, contact markers coloured.
+fn log_markers(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+    frames: &[usize],
+) -> Result<(), RecordError> {
+    let capacity = frames.len() * input.markers.len();
+    let mut positions: Vec<(f32, f32)> = Vec::with_capacity(capacity);
+    let mut labels: Vec<&str> = Vec::with_capacity(capacity);
+    let mut colors: Vec<Color> = Vec::with_capacity(capacity);
+    let mut lengths: Vec<usize> = Vec::with_capacity(frames.len());
+    let (contact_color, free_color) = (rgb(CONTACT_RGB), rgb(FREE_RGB));
+    for &f in frames {
+        let before = positions.len();
+        for (k, name) in input.markers.iter().enumerate() {
+            let (x_m, y_m) = (input.x_m[k][f], input.y_m[k][f]);
+            if !(x_m.is_finite() && y_m.is_finite()) {
+                continue;
+            }
+            positions.push((x_m as f32, y_m as f32));
+            labels.push(name.as_str());
+            colors.push(if input.contact[k][f] {
+                contact_color
+            } else {
+                free_color
+            });
+        }
+        lengths.push(positions.len() - before);
+    }
+
+    let what = "markers (Points2D)";
+    let mut points = Points2D::new(positions).with_colors(colors);
+    // Same layout as `with_labels` (`Text` is an arrow `Utf8` array), minus one allocation per
+    // label.
+    points.labels = Some(SerializedComponentBatch::new(
+        Arc::new(StringArray::from_iter_values(labels)),
+        Points2D::descriptor_labels(),
+    ));
+    let mut columns: Vec<SerializedComponentColumn> = points
+        .columns(lengths.iter().copied())
+        .map_err(|err| RecordError::serialization(path, what, err))?
+        .collect();
+    columns.extend(
+        Points2D::update_fields()
+            .with_radii(std::iter::repeat_n(
+                Radius::new_ui_points(MARKER_RADIUS_UI_PT),
+                frames.len(),
+            ))
+            .columns_of_unit_batches()
+            .map_err(|err| RecordError::serialization(path, what, err))?,
+    );
+    send_columns(
+        path,
+        rec,
+        ENTITY_MARKERS,
+        index_columns(input, frames),
+        columns,
+    )
+}
+
+/// `body`: one `LineStrips2D` row per frame through the markers, head to tail; a gap splits the
+/// polyline rather than bridging the missing marker.
+fn log_body(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+    frames: &[usize],
+) -> Result<(), RecordError> {
+    let mut strips: Vec<LineStrip2D> = Vec::with_capacity(frames.len());
+    let mut lengths: Vec<usize> = Vec::with_capacity(frames.len());
+    let mut run: Vec<(f32, f32)> = Vec::with_capacity(input.markers.len());
+    for &f in frames {
+        let before = strips.len();
+        run.clear();
+        for k in 0..input.markers.len() {
+            let (x_m, y_m) = (input.x_m[k][f], input.y_m[k][f]);
+            if x_m.is_finite() && y_m.is_finite() {
+                run.push((x_m as f32, y_m as f32));
+            } else {
+                if run.len() >= 2 {
+                    strips.push(LineStrip2D::from_iter(run.iter().copied()));
+                }
+                run.clear();
+            }
+        }
+        if run.len() >= 2 {
+            strips.push(LineStrip2D::from_iter(run.iter().copied()));
+        }
+        lengths.push(strips.len() - before);
+    }
+
+    let what = "body (LineStrips2D)";
+    let mut columns: Vec<SerializedComponentColumn> = LineStrips2D::new(strips)
+        .columns(lengths.iter().copied())
+        .map_err(|err| RecordError::serialization(path, what, err))?
+        .collect();
+    columns.extend(
+        LineStrips2D::update_fields()
+            .with_colors(std::iter::repeat_n(rgb(NEUTRAL_RGB), frames.len()))
+            .with_radii(std::iter::repeat_n(
+                Radius::new_ui_points(BODY_RADIUS_UI_PT),
+                frames.len(),
+            ))
+            .columns_of_unit_batches()
+            .map_err(|err| RecordError::serialization(path, what, err))?,
+    );
+    send_columns(
+        path,
+        rec,
+        ENTITY_BODY,
+        index_columns(input, frames),
+        columns,
+    )
+}
+
+/// One scalar series: static `SeriesLines` style plus one `Scalars` row per finite value, sent in
+/// a single `send_columns` call. A series without any finite value is not logged at all.
+fn log_series(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+    entity: EntityPath,
+    values: &[f64],
+    style: &SeriesLines,
+) -> Result<(), RecordError> {
+    let rows: Vec<usize> = (0..values.len())
+        .filter(|&i| values[i].is_finite())
+        .collect();
+    if rows.is_empty() {
+        return Ok(());
+    }
+    rec.log_static(entity.clone(), style)
+        .map_err(|err| RecordError::sdk(path, err))?;
+    let columns: Vec<SerializedComponentColumn> = Scalars::new(rows.iter().map(|&i| values[i]))
+        .columns_of_unit_batches()
+        .map_err(|err| RecordError::serialization(path, &entity.to_string(), err))?
+        .collect();
+    send_columns(path, rec, entity, index_columns(input, &rows), columns)
+}
+
+/// Row-major `segments × frames` strain as f32, with NaN (gaps) mapped to 0 (zero strain, the
+/// neutral value), plus the largest finite absolute strain (0 when there is none).
+fn kymograph_values(segment_strain: &[Vec<f64>]) -> (Vec<f32>, f64) {
+    let mut max_abs = 0.0_f64;
+    let mut values = Vec::with_capacity(segment_strain.iter().map(Vec::len).sum());
+    for strain in segment_strain {
+        for &s in strain {
+            if s.is_finite() {
+                max_abs = max_abs.max(s.abs());
+                values.push(s as f32);
+            } else {
+                values.push(0.0);
+            }
+        }
+    }
+    (values, max_abs)
+}
+
+/// `strain/kymograph`: static `Tensor` of shape `[segment, frame]`, f32, NaN → 0 and a value
+/// range symmetric about 0 computed from the finite values only.
+fn log_kymograph(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+    num_segments: usize,
+) -> Result<(), RecordError> {
+    let num_frames = input.num_frames();
+    if num_segments == 0 || num_frames == 0 {
+        return Ok(());
+    }
+    let (values, max_abs) = kymograph_values(input.segment_strain);
+    let half_range = if max_abs > 0.0 { max_abs } else { 1.0 };
+    let data = TensorData::new(
+        vec![num_segments as u64, num_frames as u64],
+        TensorBuffer::F32(values.into()),
+    )
+    .with_dim_names(["segment", "frame"]);
+    let tensor = Tensor::new(data).with_value_range(ValueRange::new(-half_range, half_range));
+    rec.log_static(ENTITY_KYMOGRAPH, &tensor)
+        .map_err(|err| RecordError::sdk(path, err))
+}
+
+/// Entity path of the (first) blueprint view of class `class`, e.g. `view/<uuid>`.
+fn find_view(messages: &[LogMsg], class: &str) -> Option<EntityPath> {
+    messages.iter().find_map(|msg| {
+        let LogMsg::ArrowMsg(_, arrow_msg) = msg else {
+            return None;
+        };
+        let chunk = Chunk::from_arrow_msg(arrow_msg).ok()?;
+        let class_component = ViewBlueprint::descriptor_class_identifier().component;
+        chunk
+            .iter_component::<ViewClass>(class_component)
+            .any(|classes| classes.iter().any(|c| c.0.as_str() == class))
+            .then(|| chunk.entity_path().clone())
+    })
+}
+
+/// View properties the Rust blueprint API of re_sdk 0.36.3 cannot set: the kymograph is
+/// `segments × frames` (e.g. 11 × 6000), so it is stretched to fill the view instead of keeping
+/// its aspect ratio, and coloured with the diverging, colour-blind-safe `CyanToYellow` map
+/// (zero strain, and the gaps mapped to it, are dark grey).
+fn kymograph_view_properties(messages: &[LogMsg]) -> Result<Vec<LogMsg>, String> {
+    let (Some(view), Some(first)) = (find_view(messages, "Tensor"), messages.first()) else {
+        return Ok(Vec::new());
+    };
+    let store_id = first.store_id().clone();
+    // Blueprint data lives at time 0 of the `blueprint` timeline (as `Blueprint::send` logs it).
+    let timepoint = TimePoint::default().with(Timeline::new_sequence("blueprint"), 0);
+    let fit = TensorViewFit::new().with_scaling(ViewFit::Fill);
+    let mapping = TensorScalarMapping::new().with_colormap(Colormap::CyanToYellow);
+    let chunks = [
+        Chunk::builder(view.join(&EntityPath::from_single_string("TensorViewFit")))
+            .with_archetype(RowId::new(), timepoint.clone(), &fit)
+            .build(),
+        Chunk::builder(view.join(&EntityPath::from_single_string("TensorScalarMapping")))
+            .with_archetype(RowId::new(), timepoint, &mapping)
+            .build(),
+    ];
+    chunks
+        .into_iter()
+        .map(|chunk| {
+            let arrow_msg = chunk
+                .and_then(|chunk| chunk.to_arrow_msg())
+                .map_err(|err| err.to_string())?;
+            Ok(LogMsg::ArrowMsg(store_id.clone(), arrow_msg))
+        })
+        .collect()
+}
+
+/// Default layout: body view, kymograph and text on the left; time series on the right.
+fn default_blueprint() -> Blueprint {
+    let body_view = Spatial2DView::new("Body (x, y in m)")
+        .with_origin("/")
+        .with_contents([format!("+ /{ENTITY_MARKERS}"), format!("+ /{ENTITY_BODY}")]);
+    let kymograph_view = TensorView::new("Strain kymograph (segment × frame)")
+        .with_origin(format!("/{ENTITY_KYMOGRAPH}"));
+    let text_tabs = Tabs::new([
+        TextDocumentView::new("Fit")
+            .with_origin(format!("/{ENTITY_FIT}"))
+            .into(),
+        TextDocumentView::new("Metadata")
+            .with_origin(format!("/{ENTITY_METADATA}"))
+            .into(),
+    ]);
+    let left = Vertical::new([body_view.into(), kymograph_view.into(), text_tabs.into()])
+        .with_row_shares([0.45, 0.3, 0.25]);
+
+    let right = Vertical::new([
+        TimeSeriesView::new("Head position (m)")
+            .with_origin("/head/position")
+            .into(),
+        TimeSeriesView::new("Head velocity (m/s)")
+            .with_origin("/head/velocity")
+            .into(),
+        TimeSeriesView::new("Segment strain")
+            .with_origin("/strain")
+            .with_contents(["+ $origin/**".to_owned(), format!("- /{ENTITY_KYMOGRAPH}")])
+            .into(),
+        TimeSeriesView::new("Marker velocity (m/s)")
+            .with_origin("/velocity")
+            .into(),
+    ]);
+
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([0.45, 0.55]))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use std::collections::BTreeSet;
+
+    use super::*;
+
+    const NUM_FRAMES: usize = 50;
+    const GAP_MARKER: usize = 1;
+    const GAP_FRAME: usize = 10;
+    const SLIP_UNDEFINED_FRAMES: usize = 2;
+
+    /// Owned backing store of a synthetic [`RecordingInput`].
+    struct Synthetic {
+        time_s: Vec<f64>,
+        frame: Vec<u32>,
+        markers: Vec<String>,
+        x_m: Vec<Vec<f64>>,
+        y_m: Vec<Vec<f64>>,
+        segment_strain: Vec<Vec<f64>>,
+        marker_velocity_mps: Vec<Vec<f64>>,
+        contact: Vec<Vec<bool>>,
+        head_x_m: Vec<f64>,
+        head_velocity_mps: Vec<f64>,
+        fitted: Vec<FittedHeadCurve>,
+    }
+
+    impl Synthetic {
+        /// `num_markers` markers 50 mm apart crawling along x at 10 mm/s; one gap (marker
+        /// [`GAP_MARKER`] at frame [`GAP_FRAME`]) when `with_gap`.
+        fn new(num_markers: usize, num_frames: usize, fps: f64, with_gap: bool) -> Self {
+            let time_s: Vec<f64> = (0..num_frames).map(|i| i as f64 / fps).collect();
+            let frame: Vec<u32> = (0..num_frames as u32).map(|i| i + 100).collect();
+            let markers: Vec<String> = (0..num_markers).map(|k| format!("m{k}")).collect();
+            let wave =
+                |k: usize, t: f64| (2.0 * std::f64::consts::PI * (0.5 * t - 0.2 * k as f64)).sin();
+            let mut x_m: Vec<Vec<f64>> = (0..num_markers)
+                .map(|k| {
+                    time_s
+                        .iter()
+                        .map(|&t| 0.01 * t - 0.05 * k as f64 + 0.002 * wave(k, t))
+                        .collect()
+                })
+                .collect();
+            let mut y_m: Vec<Vec<f64>> = (0..num_markers)
+                .map(|k| {
+                    time_s
+                        .iter()
+                        .map(|&t| 0.003 * wave(k, t).max(0.0))
+                        .collect()
+                })
+                .collect();
+            let contact: Vec<Vec<bool>> = y_m
+                .iter()
+                .map(|ys| ys.iter().map(|&y| y < 0.001).collect())
+                .collect();
+            let mut marker_velocity_mps: Vec<Vec<f64>> = (0..num_markers)
+                .map(|k| time_s.iter().map(|&t| 0.01 + 0.002 * wave(k, t)).collect())
+                .collect();
+            if with_gap {
+                x_m[GAP_MARKER][GAP_FRAME] = f64::NAN;
+                y_m[GAP_MARKER][GAP_FRAME] = f64::NAN;
+                marker_velocity_mps[GAP_MARKER][GAP_FRAME] = f64::NAN;
+            }
+            let segment_strain: Vec<Vec<f64>> = (0..num_markers.saturating_sub(1))
+                .map(|s| {
+                    (0..num_frames)
+                        .map(|f| {
+                            let length_m = x_m[s][f] - x_m[s + 1][f];
+                            length_m / 0.05 - 1.0
+                        })
+                        .collect()
+                })
+                .collect();
+            let head_x_m = x_m[0].clone();
+            let head_velocity_mps = marker_velocity_mps[0].clone();
+            let mut slip_x_m: Vec<f64> = time_s.iter().map(|&t| 0.0095 * t).collect();
+            for x in slip_x_m.iter_mut().take(SLIP_UNDEFINED_FRAMES) {
+                *x = f64::NAN;
+            }
+            let fitted = vec![
+                FittedHeadCurve {
+                    variant: "slip".to_owned(),
+                    head_x_m: slip_x_m,
+                    head_velocity_mps: vec![0.0095; num_frames],
+                },
+                FittedHeadCurve {
+                    variant: "both".to_owned(),
+                    head_x_m: time_s.iter().map(|&t| 0.0099 * t).collect(),
+                    head_velocity_mps: vec![0.0099; num_frames],
+                },
+            ];
+            Self {
+                time_s,
+                frame,
+                markers,
+                x_m,
+                y_m,
+                segment_strain,
+                marker_velocity_mps,
+                contact,
+                head_x_m,
+                head_velocity_mps,
+                fitted,
+            }
+        }
+
+        fn input(&self) -> RecordingInput<'_> {
+            RecordingInput {
+                trial_id: "trial_007",
+                time_s: &self.time_s,
+                frame: &self.frame,
+                markers: &self.markers,
+                x_m: &self.x_m,
+                y_m: &self.y_m,
+                segment_strain: &self.segment_strain,
+                marker_velocity_mps: &self.marker_velocity_mps,
+                contact: &self.contact,
+                head_x_m: &self.head_x_m,
+                head_velocity_mps: &self.head_velocity_mps,
+                fitted: &self.fitted,
+                fit_table_markdown: "| variant | rmse_m |\n|---|---|\n| slip | 0.001 |\n| both | 0.0005 |\n",
+                metadata_markdown: "# trial_007\n\n- fps: 100\n- warnings: none\n",
+            }
+        }
+    }
+
+    fn dir_entries(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|entry| entry.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    fn finite_count(values: &[f64]) -> usize {
+        values.iter().filter(|v| v.is_finite()).count()
+    }
+
+    #[test]
+    fn writes_expected_entities_and_rows() {
+        let data = Synthetic::new(3, NUM_FRAMES, 100.0, true);
+        let input = data.input();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial_007.rrd");
+
+        write_rrd(&path, &input).unwrap();
+
+        assert_eq!(dir_entries(dir.path()), vec!["trial_007.rrd".to_owned()]);
+        let summary = read_rrd_summary(&path).unwrap();
+        assert!(summary.has_footer, "footer missing: stream not finished");
+        assert_eq!(
+            summary.application_ids,
+            BTreeSet::from([APPLICATION_ID.to_owned()])
+        );
+        assert!(summary.recording_names.contains("trial_007"));
+        assert!(summary.blueprint_chunks > 0, "no blueprint in the file");
+        assert_eq!(summary.blueprint_activations, 1);
+        assert!(summary.blueprint_precedes_data);
+        for property in ["/TensorViewFit", "/TensorScalarMapping"] {
+            assert!(
+                summary
+                    .blueprint_entities
+                    .iter()
+                    .any(|e| e.starts_with("/view/") && e.ends_with(property)),
+                "{property} missing from {:?}",
+                summary.blueprint_entities
+            );
+        }
+
+        let expected: BTreeSet<String> = [
+            "/markers",
+            "/body",
+            "/strain/segment_0",
+            "/strain/segment_1",
+            "/strain/kymograph",
+            "/velocity/m0",
+            "/velocity/m1",
+            "/velocity/m2",
+            "/head/position/measured",
+            "/head/position/slip",
+            "/head/position/both",
+            "/head/velocity/measured",
+            "/head/velocity/slip",
+            "/head/velocity/both",
+            "/fit",
+            "/metadata",
+        ]
+        .into_iter()
+        .map(str::to_owned)
+        .collect();
+        let actual: BTreeSet<String> = summary.entities.keys().cloned().collect();
+        assert_eq!(actual, expected);
+
+        let both_timelines = BTreeSet::from([TIMELINE_TIME.to_owned(), TIMELINE_FRAME.to_owned()]);
+        let markers = summary.entity("markers").unwrap();
+        assert_eq!(markers.rows, NUM_FRAMES);
+        assert_eq!(markers.static_rows, 1, "y-flip transform");
+        assert_eq!(markers.timelines, both_timelines);
+        for component in [
+            "Points2D:positions",
+            "Points2D:labels",
+            "Points2D:colors",
+            "Points2D:radii",
+        ] {
+            assert!(markers.components.contains(component), "{component}");
+        }
+        assert!(markers.components.contains("Transform3D:scale"));
+        let body = summary.entity("/body").unwrap();
+        assert_eq!((body.rows, body.static_rows), (NUM_FRAMES, 1));
+        assert_eq!(body.timelines, both_timelines);
+        assert!(body.components.contains("LineStrips2D:strips"));
+
+        // Series: one row per finite value, plus the static SeriesLines row.
+        let expect_series = |entity: &str, values: &[f64]| {
+            let s = summary
+                .entity(entity)
+                .unwrap_or_else(|| panic!("{entity} missing"));
+            assert_eq!(s.rows, finite_count(values), "{entity}");
+            assert_eq!(s.static_rows, 1, "{entity}");
+            assert_eq!(s.timelines, both_timelines, "{entity}");
+            assert!(s.components.contains("Scalars:scalars"), "{entity}");
+            assert!(s.components.contains("SeriesLines:names"), "{entity}");
+        };
+        expect_series("strain/segment_0", &data.segment_strain[0]);
+        expect_series("strain/segment_1", &data.segment_strain[1]);
+        assert_eq!(
+            summary.entity("strain/segment_0").unwrap().rows,
+            NUM_FRAMES - 1
+        );
+        expect_series("velocity/m0", &data.marker_velocity_mps[0]);
+        expect_series("velocity/m1", &data.marker_velocity_mps[1]);
+        assert_eq!(summary.entity("velocity/m1").unwrap().rows, NUM_FRAMES - 1);
+        expect_series("head/position/measured", &data.head_x_m);
+        expect_series("head/velocity/measured", &data.head_velocity_mps);
+        expect_series("head/position/slip", &data.fitted[0].head_x_m);
+        assert_eq!(
+            summary.entity("head/position/slip").unwrap().rows,
+            NUM_FRAMES - SLIP_UNDEFINED_FRAMES
+        );
+        expect_series("head/velocity/slip", &data.fitted[0].head_velocity_mps);
+        expect_series("head/position/both", &data.fitted[1].head_x_m);
+        expect_series("head/velocity/both", &data.fitted[1].head_velocity_mps);
+
+        let kymograph = summary.entity(ENTITY_KYMOGRAPH).unwrap();
+        assert_eq!((kymograph.rows, kymograph.static_rows), (0, 1));
+        assert!(kymograph.timelines.is_empty());
+        assert!(kymograph.components.contains("Tensor:data"));
+        for entity in [ENTITY_FIT, ENTITY_METADATA] {
+            let doc = summary.entity(entity).unwrap();
+            assert_eq!((doc.rows, doc.static_rows), (0, 1), "{entity}");
+            assert!(doc.components.contains("TextDocument:text"), "{entity}");
+            assert!(
+                doc.components.contains("TextDocument:media_type"),
+                "{entity}"
+            );
+        }
+    }
+
+    #[test]
+    fn overwrites_existing_file_atomically() {
+        let data = Synthetic::new(3, NUM_FRAMES, 100.0, true);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial.rrd");
+        std::fs::write(&path, b"stale").unwrap();
+
+        write_rrd(&path, &data.input()).unwrap();
+        write_rrd(&path, &data.input()).unwrap();
+
+        assert_eq!(dir_entries(dir.path()), vec!["trial.rrd".to_owned()]);
+        let summary = read_rrd_summary(&path).unwrap();
+        assert!(summary.has_footer);
+        assert_eq!(summary.entity("markers").unwrap().rows, NUM_FRAMES);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn file_mode_matches_file_create() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let data = Synthetic::new(3, NUM_FRAMES, 100.0, false);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial.rrd");
+        let reference = dir.path().join("reference");
+        std::fs::File::create(&reference).unwrap();
+
+        write_rrd(&path, &data.input()).unwrap();
+
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&path), mode(&reference));
+    }
+
+    #[test]
+    fn invalid_input_is_rejected_without_touching_the_directory() {
+        let mut data = Synthetic::new(3, NUM_FRAMES, 100.0, false);
+        data.y_m[2].pop();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.rrd");
+
+        let err = write_rrd(&path, &data.input()).unwrap_err();
+
+        assert!(matches!(err, RecordError::InvalidInput { .. }), "{err}");
+        assert!(err.to_string().contains("bad.rrd"), "{err}");
+        assert!(err.to_string().contains("y_m[2]"), "{err}");
+        assert!(dir_entries(dir.path()).is_empty());
+    }
+
+    #[test]
+    fn missing_directory_is_an_io_error_naming_the_path() {
+        let data = Synthetic::new(3, NUM_FRAMES, 100.0, false);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("no_such_dir").join("trial.rrd");
+
+        let err = write_rrd(&path, &data.input()).unwrap_err();
+
+        assert!(matches!(err, RecordError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("no_such_dir"), "{err}");
+    }
+
+    #[test]
+    fn reading_garbage_is_a_decode_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("garbage.rrd");
+        std::fs::write(&path, b"this is not an rrd file at all").unwrap();
+
+        let err = read_rrd_summary(&path).unwrap_err();
+
+        assert!(matches!(err, RecordError::Decode { .. }), "{err}");
+        assert!(err.to_string().contains("garbage.rrd"), "{err}");
+    }
+
+    #[test]
+    fn empty_trial_still_writes_a_valid_file() {
+        let data = Synthetic::new(3, 0, 100.0, false);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.rrd");
+
+        write_rrd(&path, &data.input()).unwrap();
+
+        let summary = read_rrd_summary(&path).unwrap();
+        assert!(summary.has_footer);
+        assert!(summary.entity("markers").is_none());
+        assert!(summary.entity("fit").is_some());
+    }
+
+    #[test]
+    fn kymograph_maps_nan_to_zero_and_ignores_it_in_the_range() {
+        let strain = vec![vec![0.1, f64::NAN, -0.3], vec![f64::INFINITY, 0.2, 0.0]];
+        let (values, max_abs) = kymograph_values(&strain);
+        assert_eq!(values, vec![0.1_f32, 0.0, -0.3, 0.0, 0.2, 0.0]);
+        assert!((max_abs - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn marker_names_are_escaped_into_one_path_part() {
+        let entity = marker_velocity_entity("tail tip/left");
+        assert_eq!(entity.len(), 2);
+        assert_eq!(
+            head_position_entity("both_clip").to_string(),
+            "/head/position/both_clip"
+        );
+    }
+
+    /// 60 s at 100 fps with 12 markers: prints the write time (run with `--nocapture`).
+    #[test]
+    fn full_size_trial_is_fast() {
+        let data = Synthetic::new(12, 6000, 100.0, true);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("full.rrd");
+        write_rrd(&path, &data.input()).unwrap(); // warm-up
+        let started = std::time::Instant::now();
+        write_rrd(&path, &data.input()).unwrap();
+        let elapsed = started.elapsed();
+        let size_bytes = std::fs::metadata(&path).unwrap().len();
+        println!("full-size trial: wrote {size_bytes} bytes in {elapsed:?}");
+        let summary = read_rrd_summary(&path).unwrap();
+        assert_eq!(summary.entity("markers").unwrap().rows, 6000);
+        // Generous bound: this also runs unoptimized and in parallel with other tests.
+        assert!(elapsed < std::time::Duration::from_secs(5), "{elapsed:?}");
+    }
+
+    /// Writes a sample recording for manual inspection (`rerun rrd verify`, the viewer):
+    /// `cargo test -p peristalsis-pipeline --lib record::tests::write_sample -- --ignored`.
+    #[test]
+    #[ignore = "writes $TMPDIR/peristalsis_sample.rrd"]
+    fn write_sample() {
+        let data = Synthetic::new(12, 6000, 100.0, true);
+        let path = std::env::temp_dir().join("peristalsis_sample.rrd");
+        write_rrd(&path, &data.input()).unwrap();
+        println!("wrote {}", path.display());
+    }
+}

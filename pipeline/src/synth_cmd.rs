@@ -1,0 +1,305 @@
+//! `peristalsis synth`: write a synthetic trial (export, sidecar, ground truth).
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use clap::{Args, ValueEnum};
+use peristalsis_ingest::winanalyze::{
+    Dialect, LineEnding, Metadata, NameStyle, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    UnitStyle, WinAnalyzeExport, WriteOptions, write_winanalyze,
+};
+use peristalsis_ingest::{AxisSign, TrialMeta};
+
+use crate::output::write_atomic;
+use crate::synth::{SynthSpec, generate};
+
+/// Field separator on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SeparatorArg {
+    /// `;`
+    Semicolon,
+    /// tab
+    Tab,
+    /// `,`
+    Comma,
+}
+
+/// Length unit of the written export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UnitArg {
+    /// Pixels (the sidecar gets `metres_per_unit` from `--px-per-m`).
+    Px,
+    /// Millimetres.
+    Mm,
+    /// Centimetres.
+    Cm,
+    /// Metres.
+    M,
+}
+
+/// How point name and axis are joined in the header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum NameStyleArg {
+    /// `P1 X`
+    Space,
+    /// `P1_X`
+    Underscore,
+    /// `P1.X`
+    Dot,
+}
+
+/// `peristalsis synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Export to write (`.csv`); the sidecar goes to `<stem>.toml`, the ground truth and the
+    /// command line to `<stem>.truth.json`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Trial id written to the sidecar (default: the file stem).
+    #[arg(long)]
+    pub trial_id: Option<String>,
+    /// Ground-truth strain efficiency Q_strain.
+    #[arg(long, default_value_t = 0.54)]
+    pub q_strain: f64,
+    /// Ground-truth slip Q_slip.
+    #[arg(long, default_value_t = 0.30)]
+    pub q_slip: f64,
+    /// Ground-truth strain clipping plane (omit for none).
+    #[arg(long)]
+    pub eps_floor: Option<f64>,
+    /// Cam angle of the head actuator at t = 0, degrees.
+    #[arg(long, default_value_t = 40.0)]
+    pub cam_phase_deg: f64,
+    /// Motor speed, rpm (sidecar `robot.motor_rpm`).
+    #[arg(long, default_value_t = 54.0)]
+    pub rpm: f64,
+    /// Number of markers (default: one per actuator, 12).
+    #[arg(long)]
+    pub markers: Option<usize>,
+    /// Tracking noise, 1 sigma on x and y, millimetres.
+    #[arg(long, default_value_t = 0.5)]
+    pub noise_mm: f64,
+    /// Frame rate, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    pub fps: f64,
+    /// Duration, s.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration_s: f64,
+    /// Number of dropouts (runs of missing samples on random markers).
+    #[arg(long, default_value_t = 0)]
+    pub dropouts: usize,
+    /// Length of each dropout, frames.
+    #[arg(long, default_value_t = 5)]
+    pub dropout_frames: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Field separator.
+    #[arg(long, value_enum, default_value = "semicolon")]
+    pub separator: SeparatorArg,
+    /// Write numbers with a decimal comma (not with `--separator comma`).
+    #[arg(long)]
+    pub decimal_comma: bool,
+    /// Length unit of the export.
+    #[arg(long, value_enum, default_value = "mm")]
+    pub unit: UnitArg,
+    /// Pixels per metre for `--unit px`.
+    #[arg(long, default_value_t = 1000.0)]
+    pub px_per_m: f64,
+    /// Units in a row under the header instead of brackets.
+    #[arg(long)]
+    pub unit_row: bool,
+    /// Header name style.
+    #[arg(long, value_enum, default_value = "space")]
+    pub name_style: NameStyleArg,
+    /// Frame column only (no time column); the frame rate goes to a `Frame rate:` line.
+    #[arg(long)]
+    pub no_time: bool,
+    /// Start with a UTF-8 byte-order mark.
+    #[arg(long)]
+    pub bom: bool,
+    /// CRLF line endings.
+    #[arg(long)]
+    pub crlf: bool,
+    /// Leave `robot.segment_rest_length_m` out of the sidecar, so `analyze` estimates the
+    /// rest length from the data (by default the sidecar records the true spacing).
+    #[arg(long)]
+    pub estimate_rest_length: bool,
+    /// Flip x so the robot travels toward -x in the file (sidecar keeps `x_sign = "auto"`).
+    #[arg(long)]
+    pub reverse_x: bool,
+}
+
+/// Runs `peristalsis synth`.
+pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
+    if args.decimal_comma && args.separator == SeparatorArg::Comma {
+        return Err(crate::PipelineError::Usage(
+            "--decimal-comma needs --separator semicolon or tab".into(),
+        )
+        .into());
+    }
+    let stem = args
+        .out
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("trial")
+        .to_string();
+    let mut meta = TrialMeta::default();
+    meta.robot.motor_rpm = args.rpm;
+    meta.trial_id = Some(args.trial_id.clone().unwrap_or_else(|| stem.clone()));
+    if args.no_time {
+        meta.frame_rate_hz = None;
+    }
+    let unit = match args.unit {
+        UnitArg::Px => Unit::Px,
+        UnitArg::Mm => Unit::Mm,
+        UnitArg::Cm => Unit::Cm,
+        UnitArg::M => Unit::M,
+    };
+    let per_metre = match args.unit {
+        UnitArg::Px => args.px_per_m,
+        UnitArg::Mm => 1000.0,
+        UnitArg::Cm => 100.0,
+        UnitArg::M => 1.0,
+    };
+    if args.unit == UnitArg::Px {
+        meta.calibration.metres_per_unit = Some(1.0 / args.px_per_m);
+    }
+    meta.calibration.x_sign = AxisSign::Auto;
+    let n_markers = args.markers.unwrap_or(meta.robot.n_actuators);
+    if !args.estimate_rest_length {
+        meta.robot.segment_rest_length_m =
+            Some(meta.robot.rest_length_m / meta.robot.n_actuators as f64);
+    }
+    meta.validate(&args.out)
+        .context("synthetic trial settings")?;
+    let spec = SynthSpec {
+        meta: meta.clone(),
+        q_strain: args.q_strain,
+        q_slip: args.q_slip,
+        eps_floor: args.eps_floor,
+        cam_phase_rad: args.cam_phase_deg.to_radians(),
+        noise_sigma_m: args.noise_mm * 1e-3,
+        frame_rate_hz: args.fps,
+        duration_s: args.duration_s,
+        dropouts: args.dropouts,
+        dropout_frames: args.dropout_frames,
+        n_markers,
+        start_x_m: 1.0,
+        seed: args.seed,
+    };
+    let trial = generate(&spec);
+    let sign = if args.reverse_x { -1.0 } else { 1.0 };
+    // Round to 1e-4 file units (0.1 um in mm): realistic digitiser output, short files.
+    let quantise = |v: f64| (v * 1e4).round() / 1e4;
+    let to_file = |v: f64, s: f64| (v.is_finite()).then(|| quantise(s * v * per_metre));
+    let points = trial
+        .markers
+        .iter()
+        .enumerate()
+        .map(|(m, name)| PointTrack {
+            name: name.clone(),
+            unit: Some(unit),
+            x: trial.x_m[m].iter().map(|&v| to_file(v, sign)).collect(),
+            y: trial.y_m[m].iter().map(|&v| to_file(v, 1.0)).collect(),
+        })
+        .collect();
+    let mut pairs = vec![("Project".to_string(), "peristalsis synth".to_string())];
+    pairs.push(("Frame rate".into(), format!("{}", args.fps)));
+    let n_frames = trial.time_s.len();
+    let export = WinAnalyzeExport {
+        dialect: Dialect {
+            separator: Separator::Semicolon,
+            decimal_comma: false,
+            bom: false,
+            line_ending: LineEnding::Lf,
+            unit: Some(unit),
+            unit_row: false,
+            header_line: 0,
+            header: Vec::new(),
+            metadata: Metadata {
+                title: vec![format!("WINanalyze export (synthetic) {stem}")],
+                pairs,
+            },
+        },
+        time: (!args.no_time).then(|| TimeColumn {
+            unit: TimeUnit::S,
+            values: trial
+                .time_s
+                .iter()
+                .map(|&t| (t * 1e6).round() / 1e6)
+                .collect(),
+        }),
+        frame: Some((0..n_frames as u32).collect()),
+        points,
+        extras: Vec::new(),
+        row_lines: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let options = WriteOptions {
+        separator: match args.separator {
+            SeparatorArg::Semicolon => Separator::Semicolon,
+            SeparatorArg::Tab => Separator::Tab,
+            SeparatorArg::Comma => Separator::Comma,
+        },
+        decimal_comma: args.decimal_comma,
+        bom: args.bom,
+        line_ending: if args.crlf {
+            LineEnding::CrLf
+        } else {
+            LineEnding::Lf
+        },
+        unit_style: if args.unit_row {
+            UnitStyle::UnitRow
+        } else {
+            UnitStyle::Brackets
+        },
+        name_style: match args.name_style {
+            NameStyleArg::Space => NameStyle::Space,
+            NameStyleArg::Underscore => NameStyle::Underscore,
+            NameStyleArg::Dot => NameStyle::Dot,
+        },
+        ..WriteOptions::default()
+    };
+    let bytes = write_winanalyze(&export, &options);
+    let sidecar = toml::to_string_pretty(&meta).context("serialising the sidecar")?;
+    let command: Vec<String> = std::env::args().collect();
+    let truth = serde_json::json!({
+        "truth": trial.truth,
+        "command": shell_words(&command),
+    });
+    write_atomic(&args.out, &bytes)?;
+    write_atomic(&args.out.with_extension("toml"), sidecar.as_bytes())?;
+    write_atomic(
+        &args.out.with_extension("truth.json"),
+        serde_json::to_string_pretty(&truth)
+            .context("serialising the truth")?
+            .as_bytes(),
+    )?;
+    println!(
+        "wrote {} ({} frames, {} markers)",
+        args.out.display(),
+        n_frames,
+        n_markers
+    );
+    Ok(())
+}
+
+fn shell_words(args: &[String]) -> String {
+    let mut out: Vec<String> = Vec::with_capacity(args.len());
+    for (i, a) in args.iter().enumerate() {
+        let a = if i == 0 {
+            "peristalsis".to_string()
+        } else {
+            a.clone()
+        };
+        if a.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:+".contains(c))
+        {
+            out.push(a);
+        } else {
+            out.push(format!("'{}'", a.replace('\'', "'\\''")));
+        }
+    }
+    out.join(" ")
+}

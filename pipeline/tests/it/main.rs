@@ -1,0 +1,3 @@
+//! The pipeline crate's integration tests (one binary): command-line surface and exit codes.
+
+mod cli;

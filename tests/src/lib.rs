@@ -1,0 +1,57 @@
+//! Workspace-level integration tests of `peristalsis`: they run the real binary on the
+//! committed fixtures and on a corpus of malformed exports. The tests live in
+//! `tests/it/`; this library only holds shared helpers.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The workspace root.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// Path of the `peristalsis` binary built alongside the running test (same target dir and
+/// profile): `<target>/<profile>/deps/it-<hash>` -> `<target>/<profile>/peristalsis`.
+pub fn binary() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    profile_dir.join(format!("peristalsis{}", std::env::consts::EXE_SUFFIX))
+}
+
+/// Runs the binary with `args` in `cwd`.
+pub fn run_in(cwd: &Path, args: &[&str]) -> Output {
+    let bin = binary();
+    assert!(
+        bin.is_file(),
+        "{} not built: run `cargo test --workspace`",
+        bin.display()
+    );
+    Command::new(&bin)
+        .args(args)
+        .current_dir(cwd)
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", bin.display()))
+}
+
+/// Runs the binary in the workspace root.
+pub fn run(args: &[&str]) -> Output {
+    run_in(&workspace_root(), args)
+}
+
+/// Standard error as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Standard output as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}

@@ -1,0 +1,211 @@
+//! Guards `peristalsis analyze` end to end: outputs, their schemas, and the recovery of a
+//! synthetic ground truth by the both-plus-clip variant.
+
+use std::path::Path;
+
+use peristalsis_tests::{run, run_in, stderr, stdout, workspace_root};
+use polars::prelude::*;
+
+fn read_parquet(path: &Path) -> DataFrame {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ParquetReader::new(file).finish().expect("parquet")
+}
+
+fn fit_json(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("fit.json")).expect("fit.json");
+    serde_json::from_str(&text).expect("json")
+}
+
+#[test]
+fn default_fixture_produces_every_output() {
+    let out = tempfile::tempdir().expect("tmp");
+    let o = run(&[
+        "analyze",
+        "fixtures/p2-semicolon-mm/trial.csv",
+        "--out",
+        out.path().to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = stdout(&o);
+    for v in ["slip", "strain", "both", "both_clip", "measured_strain"] {
+        assert!(table.contains(v), "{table}");
+    }
+    let dir = out.path().join("trial");
+    for f in [
+        "tracks.parquet",
+        "derived.parquet",
+        "fit.json",
+        "summary.md",
+        "trial.rrd",
+    ] {
+        assert!(dir.join(f).is_file(), "missing {f}");
+    }
+    let tracks = read_parquet(&dir.join("tracks.parquet"));
+    let names: Vec<String> = tracks
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    assert_eq!(names, ["trial", "frame", "time_s", "marker", "x_m", "y_m"]);
+    assert_eq!(
+        tracks.column("frame").expect("frame").dtype(),
+        &DataType::UInt32
+    );
+    assert_eq!(tracks.height(), 2001 * 12);
+    let derived = read_parquet(&dir.join("derived.parquet"));
+    assert!(derived.column("segment_strain").is_ok() && derived.column("velocity_mps").is_ok());
+    let json = fit_json(&dir);
+    for v in ["slip", "strain", "both", "both_clip", "measured_strain"] {
+        assert!(json["variants"][v]["status"].is_string(), "{v}");
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.md")).expect("summary");
+    assert!(summary.contains("Q_strain") && summary.contains("m/min"));
+    // No temporary folders are left next to the result.
+    let leftovers: Vec<_> = std::fs::read_dir(out.path())
+        .expect("dir")
+        .flatten()
+        .filter(|e| e.file_name() != "trial")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// Recovery at the conditions: 0.5 mm noise, 100 fps, 20 s; tolerances 0.02 for
+/// the Q factors and 0.03 for the clipping plane.
+#[test]
+fn both_clip_recovers_ground_truth() {
+    let work = tempfile::tempdir().expect("tmp");
+    let cases: [(f64, f64, f64, u64, &str); 3] = [
+        (0.54, 0.09, 0.35, 11, "semicolon"),
+        (0.70, 0.20, 0.60, 12, "tab"),
+        (0.40, 0.30, 0.25, 13, "comma"),
+    ];
+    for (q_strain, q_slip, floor, seed, sep) in cases {
+        let csv = work.path().join(format!("t{seed}.csv"));
+        let csv_s = csv.to_str().expect("utf8");
+        let o = run_in(
+            work.path(),
+            &[
+                "synth",
+                "--out",
+                csv_s,
+                "--q-strain",
+                &q_strain.to_string(),
+                "--q-slip",
+                &q_slip.to_string(),
+                "--eps-floor",
+                &floor.to_string(),
+                "--noise-mm",
+                "0.5",
+                "--fps",
+                "100",
+                "--duration-s",
+                "20",
+                "--seed",
+                &seed.to_string(),
+                "--separator",
+                sep,
+                "--dropouts",
+                "3",
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = work.path().join("out");
+        let o = run_in(
+            work.path(),
+            &[
+                "analyze",
+                csv_s,
+                "--out",
+                out.to_str().expect("utf8"),
+                "--no-rrd",
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let json = fit_json(&out.join(format!("t{seed}")));
+        let clip = &json["variants"]["both_clip"];
+        assert_eq!(clip["status"], "converged");
+        let got = |k: &str| clip[k]["value"].as_f64().expect(k);
+        assert!(
+            (got("q_strain") - q_strain).abs() < 0.02,
+            "seed {seed}: {clip}"
+        );
+        assert!((got("q_slip") - q_slip).abs() < 0.02, "seed {seed}: {clip}");
+        assert!(
+            (got("eps_floor") - floor).abs() < 0.03,
+            "seed {seed}: {clip}"
+        );
+    }
+}
+
+#[test]
+fn json_flag_prints_fit_records() {
+    let out = tempfile::tempdir().expect("tmp");
+    let o = run(&[
+        "analyze",
+        "fixtures/p2-comma-decimal/trial.csv",
+        "--out",
+        out.path().to_str().expect("utf8"),
+        "--json",
+        "--no-rrd",
+        "--variant",
+        "both",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("json on stdout");
+    assert_eq!(json["variants"]["both"]["status"], "converged");
+    assert!(json["variants"].get("slip").is_none());
+    assert!(!out.path().join("trial").join("trial.rrd").exists());
+}
+
+#[test]
+fn every_fixture_analyzes() {
+    let root = workspace_root();
+    for fixture in [
+        "p2-semicolon-mm",
+        "p2-comma-decimal",
+        "p2-tab-frames",
+        "p2-pixels",
+    ] {
+        let out = tempfile::tempdir().expect("tmp");
+        let csv = format!("fixtures/{fixture}/trial.csv");
+        assert!(root.join(&csv).is_file());
+        let o = run(&[
+            "analyze",
+            &csv,
+            "--out",
+            out.path().to_str().expect("utf8"),
+            "--no-rrd",
+        ]);
+        assert!(o.status.success(), "{fixture}: {}", stderr(&o));
+        let truth: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(root.join(format!("fixtures/{fixture}/trial.truth.json")))
+                .expect("truth"),
+        )
+        .expect("json");
+        let json = fit_json(&out.path().join("trial"));
+        let both = &json["variants"]["both_clip"];
+        assert_eq!(both["status"], "converged", "{fixture}");
+        let q = both["q_strain"]["value"].as_f64().expect("q");
+        let truth_q = truth["truth"]["q_strain"].as_f64().expect("truth q");
+        assert!((q - truth_q).abs() < 0.03, "{fixture}: {q} vs {truth_q}");
+    }
+}
+
+#[test]
+fn inspect_describes_the_dialect() {
+    let o = run(&["inspect", "fixtures/p2-comma-decimal/trial.csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o).to_lowercase();
+    assert!(text.contains("comma") && text.contains("p12"), "{text}");
+}
+
+#[test]
+fn help_has_an_example_per_command() {
+    for cmd in ["analyze", "inspect", "synth"] {
+        let o = run(&[cmd, "--help"]);
+        assert!(o.status.success());
+        assert!(stdout(&o).contains("Example"), "{cmd}");
+    }
+    let o = run(&["analyze", "--no-such-flag"]);
+    assert_eq!(o.status.code(), Some(2));
+}
