@@ -24,6 +24,8 @@ pub struct StrainWave {
     clipped: Vec<f64>,
     /// `cum[i]` = integral of the clipped, linearly interpolated strain over `[0, i*step]`.
     cum: Vec<f64>,
+    /// `clip_cum[i]` = measure of the clipped part of `[0, i*step]` (empty without a floor).
+    clip_cum: Vec<f64>,
     eps_floor: Option<f64>,
 }
 
@@ -43,6 +45,7 @@ impl StrainWave {
             raw,
             clipped: Vec::new(),
             cum: Vec::new(),
+            clip_cum: Vec::new(),
             eps_floor: None,
         };
         wave.set_floor(eps_floor);
@@ -56,6 +59,18 @@ impl StrainWave {
         match eps_floor {
             Some(floor) => self.clipped.extend(self.raw.iter().map(|&e| e.max(floor))),
             None => self.clipped.extend_from_slice(&self.raw),
+        }
+        self.clip_cum.clear();
+        if let Some(floor) = eps_floor {
+            // A cell counts by the share of its ends below the floor (linear interpolant).
+            self.clip_cum.push(0.0);
+            let mut acc = 0.0;
+            for w in self.raw.windows(2) {
+                let share =
+                    (f64::from(u8::from(w[0] < floor)) + f64::from(u8::from(w[1] < floor))) * 0.5;
+                acc += share * self.step_rad;
+                self.clip_cum.push(acc);
+            }
         }
         self.cum.clear();
         self.cum.push(0.0);
@@ -76,6 +91,19 @@ impl StrainWave {
         self.cum[self.cum.len() - 1] / TAU
     }
 
+    /// Measure (radians) of the part of `[0, psi_rad]` where the unclipped strain lies below
+    /// the floor: the derivative of [`integral`](Self::integral) with respect to the floor
+    /// (0 without a floor).
+    #[inline]
+    pub fn clipped_measure(&self, psi_rad: f64) -> f64 {
+        if self.clip_cum.is_empty() {
+            return 0.0;
+        }
+        let (turns, i, u) = self.locate(psi_rad);
+        let total = self.clip_cum[self.clip_cum.len() - 1];
+        turns * total + self.clip_cum[i] + u * (self.clip_cum[i + 1] - self.clip_cum[i])
+    }
+
     /// Smallest and largest strain of the unclipped wave.
     pub fn raw_range(&self) -> (f64, f64) {
         let lo = self.raw.iter().copied().fold(f64::INFINITY, f64::min);
@@ -85,7 +113,14 @@ impl StrainWave {
 
     #[inline]
     fn locate(&self, psi_rad: f64) -> (f64, usize, f64) {
-        let turns = (psi_rad / TAU).floor();
+        // `f64::floor` is a libm call on baseline x86-64; a truncating cast is an instruction.
+        let x = psi_rad * (1.0 / TAU);
+        let truncated = x as i64 as f64;
+        let turns = if truncated > x {
+            truncated - 1.0
+        } else {
+            truncated
+        };
         let r = (psi_rad - turns * TAU) / self.step_rad;
         let last = self.clipped.len() - 2;
         let i = (r as usize).min(last);

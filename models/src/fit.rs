@@ -739,7 +739,7 @@ pub fn fit(
         cam_frequency_hz: nl.cam_frequency_hz,
     };
     let params = if status == FitStatus::Converged {
-        polish(&engine, params, options, 3)
+        polish(&engine, params, options, 4)
     } else {
         params
     };
@@ -973,25 +973,12 @@ fn normal_equations(engine: &Engine<'_>, params: &WaveParams, options: &FitOptio
     let unknowns = unknowns_of(engine, params, options);
     let p = unknowns.len();
     let problem = engine.problem;
-    let model = |q: f64, s: f64, nl: &Nonlinear, wave: &StrainWave, phase: f64, t: f64| {
-        let (a, b) = engine.basis(wave, nl, phase, t);
-        q * (a - s * b)
-    };
     let base = Nonlinear {
         cam_phase_rad: params.cam_phase_rad,
         cam_frequency_hz: params.cam_frequency_hz,
         eps_floor: params.eps_floor,
     };
     let wave = engine.wave_for(params.eps_floor);
-    let h_floor = 1e-4 * (engine.eps_range.1 - engine.eps_range.0);
-    let floor_waves = params.eps_floor.map(|f| {
-        (
-            engine.wave_for(Some(f + h_floor)),
-            engine.wave_for(Some(f - h_floor)),
-        )
-    });
-    let h_phase = 1e-5;
-    let h_freq = 1e-7 * params.cam_frequency_hz;
     let (q, s) = (params.q_strain, params.q_slip);
     let mut jtj = DMatrix::<f64>::zeros(p, p);
     let mut jtr = vec![0.0; p];
@@ -1009,43 +996,18 @@ fn normal_equations(engine: &Engine<'_>, params: &WaveParams, options: &FitOptio
             let t = problem.time_s[i];
             let (a, b) = engine.basis(&wave, &base, marker.phase_rad, t);
             let residual = marker.x_m[i] - q * (a - s * b);
+            let psi = base.cam_phase_rad + TAU * base.cam_frequency_hz * t - marker.phase_rad;
             for (slot, u) in row.iter_mut().zip(&unknowns) {
                 *slot = match u {
                     Unknown::QStrain => a - s * b,
                     Unknown::QSlip => -q * b,
-                    Unknown::Floor => match &floor_waves {
-                        Some((up, down)) => {
-                            (model(q, s, &base, up, marker.phase_rad, t)
-                                - model(q, s, &base, down, marker.phase_rad, t))
-                                / (2.0 * h_floor)
-                        }
-                        None => 0.0,
-                    },
-                    Unknown::Phase => {
-                        let up = Nonlinear {
-                            cam_phase_rad: base.cam_phase_rad + h_phase,
-                            ..base
-                        };
-                        let down = Nonlinear {
-                            cam_phase_rad: base.cam_phase_rad - h_phase,
-                            ..base
-                        };
-                        (model(q, s, &up, &wave, marker.phase_rad, t)
-                            - model(q, s, &down, &wave, marker.phase_rad, t))
-                            / (2.0 * h_phase)
-                    }
+                    // d/d floor of (lambda/2pi) E(psi) is (lambda/2pi) times the clipped measure
+                    // of [0, psi]; the constant at psi(t = 0) is absorbed by the offsets.
+                    Unknown::Floor => q * engine.lambda_per_rad * wave.clipped_measure(psi),
+                    Unknown::Phase => q * engine.lambda_per_rad * wave.strain(psi),
                     Unknown::Frequency => {
-                        let up = Nonlinear {
-                            cam_frequency_hz: base.cam_frequency_hz + h_freq,
-                            ..base
-                        };
-                        let down = Nonlinear {
-                            cam_frequency_hz: base.cam_frequency_hz - h_freq,
-                            ..base
-                        };
-                        (model(q, s, &up, &wave, marker.phase_rad, t)
-                            - model(q, s, &down, &wave, marker.phase_rad, t))
-                            / (2.0 * h_freq)
+                        q * (engine.lambda_per_rad * wave.strain(psi) * TAU * t
+                            - s * engine.wavelength_m * t)
                     }
                 };
             }
@@ -1126,7 +1088,7 @@ fn polish(
                     trial.q_strain = lin.q_strain;
                     trial.q_slip = lin.q_slip;
                     current = trial;
-                    improved = gain > 1e-10;
+                    improved = gain > 1e-7;
                     break;
                 }
             }

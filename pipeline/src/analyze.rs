@@ -494,6 +494,34 @@ impl Analysis {
         }
     }
 
+    /// Writes the Rerun recording of this analysis to `path` (atomically).
+    pub fn write_recording(&self, path: &Path) -> Result<(), PipelineError> {
+        let d = &self.derived;
+        let curves = self.head_curves();
+        let fit_md = peristalsis_reports::fit_table_markdown(&self.fit_rows());
+        let metadata_md = metadata_markdown(self);
+        let input = RecordingInput {
+            trial_id: self.trial_id(),
+            time_s: &d.time_s,
+            frame: &d.frame,
+            markers: &d.markers,
+            x_m: &d.x_m,
+            y_m: &d.y_m,
+            segment_strain: &d.segment_strain,
+            marker_velocity_mps: &d.marker_velocity_mps,
+            contact: &d.contact,
+            head_x_m: d.head_x_m(),
+            head_velocity_mps: d.head_velocity_mps(),
+            fitted: &curves,
+            fit_table_markdown: &fit_md,
+            metadata_markdown: &metadata_md,
+        };
+        record::write_rrd(path, &input).map_err(|e| PipelineError::Output {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+
     /// Writes `<out>/<trial>/{tracks.parquet, derived.parquet, fit.json, summary.md, <trial>.rrd}`
     /// atomically: everything goes to a temporary folder that replaces the old one at the end.
     pub fn write(
@@ -502,7 +530,6 @@ impl Analysis {
         options: &AnalyzeOptions,
     ) -> Result<PathBuf, PipelineError> {
         let trial_id = self.trial_id().to_string();
-        let fit_md = peristalsis_reports::fit_table_markdown(&self.fit_rows());
         let summary_md = peristalsis_reports::trial_markdown(&self.summary());
         output::write_trial_dir(out_dir, &trial_id, |dir| {
             let mut tracks = self
@@ -523,30 +550,7 @@ impl Analysis {
             output::write_file(&dir.join("fit.json"), json.as_bytes())?;
             output::write_file(&dir.join("summary.md"), summary_md.as_bytes())?;
             if options.write_rrd {
-                let d = &self.derived;
-                let curves = self.head_curves();
-                let metadata_md = metadata_markdown(self);
-                let input = RecordingInput {
-                    trial_id: &trial_id,
-                    time_s: &d.time_s,
-                    frame: &d.frame,
-                    markers: &d.markers,
-                    x_m: &d.x_m,
-                    y_m: &d.y_m,
-                    segment_strain: &d.segment_strain,
-                    marker_velocity_mps: &d.marker_velocity_mps,
-                    contact: &d.contact,
-                    head_x_m: d.head_x_m(),
-                    head_velocity_mps: d.head_velocity_mps(),
-                    fitted: &curves,
-                    fit_table_markdown: &fit_md,
-                    metadata_markdown: &metadata_md,
-                };
-                let path = dir.join(format!("{trial_id}.rrd"));
-                record::write_rrd(&path, &input).map_err(|e| PipelineError::Output {
-                    path,
-                    message: e.to_string(),
-                })?;
+                self.write_recording(&dir.join(format!("{trial_id}.rrd")))?;
             }
             Ok(())
         })

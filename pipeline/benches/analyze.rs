@@ -1,0 +1,146 @@
+//! Benchmark of issue 2's speed targets, on one core:
+//! - ingest + derive + fit (all four variants and the measured-strain fit) of a 60 s,
+//!   100 fps, 12-marker trial: target < 100 ms median;
+//! - the `.rrd` recording of that trial: target < 200 ms median.
+//!
+//! Run: `cargo bench --workspace --profile dev --bench analyze` (the dev profile builds the
+//! workspace crates optimised, see Cargo.toml; a release build is faster still).
+//! The trial is made by `peristalsis synth`'s generator and written as a WINanalyze CSV.
+
+use std::time::{Duration, Instant};
+
+use peristalsis_ingest::TrialMeta;
+use peristalsis_ingest::winanalyze::{
+    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    WinAnalyzeExport, WriteOptions, write_winanalyze,
+};
+use peristalsis_pipeline::analyze::{AnalyzeOptions, analyze};
+use peristalsis_pipeline::synth::{SynthSpec, generate};
+
+fn median(mut v: Vec<Duration>) -> Duration {
+    v.sort();
+    v[v.len() / 2]
+}
+
+fn main() {
+    let runs: usize = std::env::var("BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(15);
+    let dir = tempfile::tempdir().expect("tmp");
+    let mut meta = TrialMeta::default();
+    meta.robot.segment_rest_length_m = Some(0.0275);
+    let spec = SynthSpec {
+        meta: meta.clone(),
+        q_strain: 0.54,
+        q_slip: 0.09,
+        eps_floor: Some(0.35),
+        cam_phase_rad: 0.7,
+        noise_sigma_m: 0.0005,
+        frame_rate_hz: 100.0,
+        duration_s: 60.0,
+        dropouts: 4,
+        dropout_frames: 5,
+        n_markers: 12,
+        start_x_m: 1.0,
+        seed: 42,
+    };
+    let trial = generate(&spec);
+    let q = |v: f64| v.is_finite().then(|| (v * 1e7).round() / 1e4);
+    let export = WinAnalyzeExport {
+        dialect: Dialect {
+            separator: Separator::Semicolon,
+            decimal_comma: false,
+            bom: false,
+            line_ending: LineEnding::Lf,
+            unit: Some(Unit::Mm),
+            unit_row: false,
+            header_line: 0,
+            header: Vec::new(),
+            metadata: Metadata {
+                title: vec!["bench".into()],
+                pairs: Vec::new(),
+            },
+        },
+        time: Some(TimeColumn {
+            unit: TimeUnit::S,
+            values: trial.time_s.clone(),
+        }),
+        frame: Some((0..trial.time_s.len() as u32).collect()),
+        points: trial
+            .markers
+            .iter()
+            .enumerate()
+            .map(|(m, name)| PointTrack {
+                name: name.clone(),
+                unit: Some(Unit::Mm),
+                x: trial.x_m[m].iter().map(|&v| q(v)).collect(),
+                y: trial.y_m[m].iter().map(|&v| q(v)).collect(),
+            })
+            .collect(),
+        extras: Vec::new(),
+        row_lines: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let csv = dir.path().join("bench.csv");
+    let bytes = write_winanalyze(&export, &WriteOptions::default());
+    std::fs::write(&csv, &bytes).expect("write csv");
+    std::fs::write(
+        dir.path().join("bench.toml"),
+        toml::to_string(&meta).expect("toml"),
+    )
+    .expect("write toml");
+    let options = AnalyzeOptions {
+        write_rrd: false,
+        ..AnalyzeOptions::default()
+    };
+
+    let mut analysis = None;
+    let mut analyze_times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let start = Instant::now();
+        let a = analyze(&csv, None, &options).expect("analyze");
+        analyze_times.push(start.elapsed());
+        analysis = Some(a);
+    }
+    let analysis = analysis.expect("at least one run");
+    let mut rrd_times = Vec::with_capacity(runs);
+    for i in 0..runs {
+        let path = dir.path().join(format!("bench-{i}.rrd"));
+        let start = Instant::now();
+        analysis.write_recording(&path).expect("rrd");
+        rrd_times.push(start.elapsed());
+    }
+    let clip = analysis
+        .fits
+        .iter()
+        .find(|f| f.variant.name() == "both_clip")
+        .expect("clip");
+    println!(
+        "trial: {} frames x {} markers, CSV {:.2} MB; both_clip Q_strain {:.4} Q_slip {:.4} eps_floor {:.4} (truth 0.54 0.09 0.35)",
+        analysis.derived.n_frames(),
+        analysis.derived.markers.len(),
+        bytes.len() as f64 / 1e6,
+        clip.params.q_strain,
+        clip.params.q_slip,
+        clip.params.eps_floor.unwrap_or(f64::NAN)
+    );
+    let (a_min, a_med) = (
+        analyze_times.iter().min().copied().unwrap_or_default(),
+        median(analyze_times),
+    );
+    let (r_min, r_med) = (
+        rrd_times.iter().min().copied().unwrap_or_default(),
+        median(rrd_times),
+    );
+    println!(
+        "ingest+derive+fit: median {:.1} ms (min {:.1} ms) over {runs} runs; target < 100 ms",
+        a_med.as_secs_f64() * 1e3,
+        a_min.as_secs_f64() * 1e3
+    );
+    println!(
+        "rrd write:         median {:.1} ms (min {:.1} ms) over {runs} runs; target < 200 ms",
+        r_med.as_secs_f64() * 1e3,
+        r_min.as_secs_f64() * 1e3
+    );
+}
