@@ -21,7 +21,6 @@ pub const STRAIN_TABLE_NODES: usize = 2048;
 pub struct StrainWave {
     step_rad: f64,
     raw: Vec<f64>,
-    clipped: Vec<f64>,
     /// `cum[i]` = integral of the clipped, linearly interpolated strain over `[0, i*step]`.
     cum: Vec<f64>,
     /// `clip_cum[i]` = measure of the clipped part of `[0, i*step]` (empty without a floor).
@@ -43,7 +42,6 @@ impl StrainWave {
         let mut wave = Self {
             step_rad,
             raw,
-            clipped: Vec::new(),
             cum: Vec::new(),
             clip_cum: Vec::new(),
             eps_floor: None,
@@ -55,29 +53,18 @@ impl StrainWave {
     /// Moves the clipping plane; `None` removes it.
     pub fn set_floor(&mut self, eps_floor: Option<f64>) {
         self.eps_floor = eps_floor;
-        self.clipped.clear();
-        match eps_floor {
-            Some(floor) => self.clipped.extend(self.raw.iter().map(|&e| e.max(floor))),
-            None => self.clipped.extend_from_slice(&self.raw),
-        }
-        self.clip_cum.clear();
-        if let Some(floor) = eps_floor {
-            // A cell counts by the share of its ends below the floor (linear interpolant).
-            self.clip_cum.push(0.0);
-            let mut acc = 0.0;
-            for w in self.raw.windows(2) {
-                let share =
-                    (f64::from(u8::from(w[0] < floor)) + f64::from(u8::from(w[1] < floor))) * 0.5;
-                acc += share * self.step_rad;
-                self.clip_cum.push(acc);
-            }
-        }
+        let floor = eps_floor.unwrap_or(f64::NEG_INFINITY);
         self.cum.clear();
+        self.clip_cum.clear();
         self.cum.push(0.0);
-        let mut acc = 0.0;
-        for w in self.clipped.windows(2) {
-            acc += 0.5 * (w[0] + w[1]) * self.step_rad;
+        self.clip_cum.push(0.0);
+        let (mut acc, mut clipped) = (0.0, 0.0);
+        for w in self.raw.windows(2) {
+            let (area, below) = clipped_cell(w[0], w[1], floor, 1.0);
+            acc += area * self.step_rad;
+            clipped += below * self.step_rad;
             self.cum.push(acc);
+            self.clip_cum.push(clipped);
         }
     }
 
@@ -96,12 +83,13 @@ impl StrainWave {
     /// (0 without a floor).
     #[inline]
     pub fn clipped_measure(&self, psi_rad: f64) -> f64 {
-        if self.clip_cum.is_empty() {
+        let Some(floor) = self.eps_floor else {
             return 0.0;
-        }
+        };
         let (turns, i, u) = self.locate(psi_rad);
         let total = self.clip_cum[self.clip_cum.len() - 1];
-        turns * total + self.clip_cum[i] + u * (self.clip_cum[i + 1] - self.clip_cum[i])
+        let (_, below) = clipped_cell(self.raw[i], self.raw[i + 1], floor, u);
+        turns * total + self.clip_cum[i] + below * self.step_rad
     }
 
     /// Smallest and largest strain of the unclipped wave.
@@ -122,33 +110,71 @@ impl StrainWave {
             truncated
         };
         let r = (psi_rad - turns * TAU) / self.step_rad;
-        let last = self.clipped.len() - 2;
+        let last = self.raw.len() - 2;
         let i = (r as usize).min(last);
         (turns, i, (r - i as f64).clamp(0.0, 1.0))
     }
 
-    /// Clipped strain at cam phase `psi_rad`.
+    /// Clipped strain at cam phase `psi_rad`: `max(eps, eps_floor)` of the linearly
+    /// interpolated wave.
     #[inline]
     pub fn strain(&self, psi_rad: f64) -> f64 {
         let (_, i, u) = self.locate(psi_rad);
-        self.clipped[i] + u * (self.clipped[i + 1] - self.clipped[i])
+        let lin = self.raw[i] + u * (self.raw[i + 1] - self.raw[i]);
+        self.eps_floor.map_or(lin, |f| lin.max(f))
     }
 
-    /// `d eps_c / d psi` at `psi_rad` (per radian).
+    /// `d eps_c / d psi` at `psi_rad` (per radian); 0 where the floor clips.
     #[inline]
     pub fn slope_per_rad(&self, psi_rad: f64) -> f64 {
-        let (_, i, _) = self.locate(psi_rad);
-        (self.clipped[i + 1] - self.clipped[i]) / self.step_rad
+        let (_, i, u) = self.locate(psi_rad);
+        let lin = self.raw[i] + u * (self.raw[i + 1] - self.raw[i]);
+        if self.eps_floor.is_some_and(|f| lin < f) {
+            0.0
+        } else {
+            (self.raw[i + 1] - self.raw[i]) / self.step_rad
+        }
     }
 
     /// Integral of the clipped strain over cam phase from 0 to `psi_rad` (any real value).
+    /// Exact for the clipped linear interpolant, so it is continuously differentiable in
+    /// the floor (a node-wise clip would put kinks into the fit's cost).
     #[inline]
     pub fn integral(&self, psi_rad: f64) -> f64 {
         let (turns, i, u) = self.locate(psi_rad);
-        let a = self.clipped[i];
-        let b = self.clipped[i + 1];
         let total = self.cum[self.cum.len() - 1];
-        turns * total + self.cum[i] + self.step_rad * u * (a + 0.5 * (b - a) * u)
+        let (a, b) = (self.raw[i], self.raw[i + 1]);
+        let partial = match self.eps_floor {
+            None => u * (a + 0.5 * (b - a) * u),
+            Some(floor) => clipped_cell(a, b, floor, u).0,
+        };
+        turns * total + self.cum[i] + self.step_rad * partial
+    }
+}
+
+/// Over the first `u` (0..=1) of a table cell whose linear interpolant runs from `a` to `b`:
+/// the integral of `max(interpolant, floor)` and the length clipped by the floor, both in
+/// units of the cell width.
+#[inline]
+fn clipped_cell(a: f64, b: f64, floor: f64, u: f64) -> (f64, f64) {
+    let lin_int = |x: f64| x * (a + 0.5 * (b - a) * x);
+    if a >= floor && b >= floor {
+        return (lin_int(u), 0.0);
+    }
+    if a <= floor && b <= floor {
+        return (floor * u, u);
+    }
+    let s = (floor - a) / (b - a);
+    if a < floor {
+        if u <= s {
+            (floor * u, u)
+        } else {
+            (floor * s + lin_int(u) - lin_int(s), s)
+        }
+    } else if u <= s {
+        (lin_int(u), 0.0)
+    } else {
+        (lin_int(s) + floor * (u - s), u - s)
     }
 }
 

@@ -652,6 +652,8 @@ pub fn fit(
         evaluations: std::cell::Cell::new(0),
     };
     let mut best: Option<(f64, Vec<f64>, u64, Option<TerminationReason>)> = None;
+    let mut final_steps: Vec<f64> = Vec::new();
+    let mut final_active: Vec<usize> = Vec::new();
     for start in &starts {
         let mut x0 = vec![start.cam_phase_rad + TAU * problem.cam_frequency_hz * t_ref_s];
         let mut steps = vec![phase_step * 0.5];
@@ -683,7 +685,14 @@ pub fn fit(
             .filter(|(_, s)| **s != 0.0)
             .map(|(d, _)| d)
             .collect();
-        let outcome = run_nelder_mead(&cost, &simplex, &active, &x0, options.max_iters);
+        // Every start explores briefly; only the best one is then run to convergence, so a
+        // start stuck on a plateau cannot eat the iteration budget.
+        let explore_iters = if starts.len() > 1 {
+            (options.max_iters / 5).max(10)
+        } else {
+            options.max_iters
+        };
+        let outcome = run_nelder_mead(&cost, &simplex, &active, &x0, explore_iters);
         match outcome {
             Ok((value, param, iters, reason)) => {
                 if best.as_ref().is_none_or(|b| value < b.0) {
@@ -699,6 +708,59 @@ pub fn fit(
                         Some(TerminationReason::SolverExit(message)),
                     ));
                 }
+            }
+        }
+        final_steps = steps;
+        final_active = active;
+    }
+    // Converge from the best start. Nelder-Mead can stall on a collapsed simplex, so it is
+    // restarted with a fresh simplex around its best point; the fit has converged when a run
+    // meets the tolerance, or when a fresh simplex no longer lowers the cost (relative gain
+    // below 1e-10: a stationary point).
+    if starts.len() > 1
+        || best
+            .as_ref()
+            .is_some_and(|b| b.3 != Some(TerminationReason::SolverConverged))
+    {
+        let restarts = 4u64;
+        let mut spent = best.as_ref().map_or(0, |b| b.2);
+        // The restarts share what the exploration left of `max_iters`.
+        let budget = options.max_iters.saturating_sub(spent) / restarts;
+        for round in 0..if budget >= 5 { restarts } else { 0 } {
+            let Some((value, param, _, _)) = best.clone() else {
+                break;
+            };
+            if !value.is_finite() {
+                break;
+            }
+            let shrink = 0.25f64.powi(round as i32 + 1);
+            let mut simplex = vec![param.clone()];
+            for &d in &final_active {
+                let mut v = param.clone();
+                v[d] += shrink.max(1e-3) * final_steps[d];
+                simplex.push(v);
+            }
+            let Ok((v2, p2, it2, r2)) =
+                run_nelder_mead(&cost, &simplex, &final_active, &param, budget)
+            else {
+                break;
+            };
+            spent += it2;
+            let gain = (value - v2) / value.abs().max(f64::MIN_POSITIVE);
+            let converged =
+                r2 == Some(TerminationReason::SolverConverged) || (round > 0 && gain.abs() < 1e-10);
+            let reason = if converged {
+                Some(TerminationReason::SolverConverged)
+            } else {
+                r2
+            };
+            best = if v2 <= value {
+                Some((v2, p2, spent, reason))
+            } else {
+                Some((value, param, spent, reason))
+            };
+            if converged {
+                break;
             }
         }
     }

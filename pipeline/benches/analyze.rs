@@ -104,6 +104,39 @@ fn main() {
         analysis = Some(a);
     }
     let analysis = analysis.expect("at least one run");
+    // Stage breakdown (medians) to show where the time goes.
+    let mut load_t = Vec::new();
+    let mut derive_t = Vec::new();
+    let mut fit_t: Vec<Vec<Duration>> = vec![Vec::new(); options.variants.len()];
+    for _ in 0..runs.min(7) {
+        let start = Instant::now();
+        let trial = peristalsis_ingest::load_trial(&csv, None).expect("load");
+        load_t.push(start.elapsed());
+        let start = Instant::now();
+        let _ = peristalsis_pipeline::derive::derive(&trial.tracks, &trial.meta, &options.derive)
+            .expect("derive");
+        derive_t.push(start.elapsed());
+        for (k, &variant) in options.variants.iter().enumerate() {
+            let one = AnalyzeOptions {
+                variants: vec![variant],
+                ..options.clone()
+            };
+            let start = Instant::now();
+            let _ = analyze(&csv, None, &one).expect("analyze");
+            fit_t[k].push(start.elapsed());
+        }
+    }
+    let ms = |v: Vec<Duration>| median(v).as_secs_f64() * 1e3;
+    let load_ms = ms(load_t);
+    let derive_ms = ms(derive_t);
+    println!("  load (CSV ingest) {load_ms:.1} ms, derive {derive_ms:.1} ms");
+    for (k, t) in fit_t.into_iter().enumerate() {
+        println!(
+            "  fit {:<10} {:.1} ms",
+            options.variants[k].name(),
+            ms(t) - load_ms - derive_ms
+        );
+    }
     let mut rrd_times = Vec::with_capacity(runs);
     for i in 0..runs {
         let path = dir.path().join(format!("bench-{i}.rrd"));
@@ -117,10 +150,13 @@ fn main() {
         .find(|f| f.variant.name() == "both_clip")
         .expect("clip");
     println!(
-        "trial: {} frames x {} markers, CSV {:.2} MB; both_clip Q_strain {:.4} Q_slip {:.4} eps_floor {:.4} (truth 0.54 0.09 0.35)",
+        "trial: {} frames x {} markers, CSV {:.2} MB; both_clip {:?} after {} iterations ({} evaluations): Q_strain {:.4} Q_slip {:.4} eps_floor {:.4} (truth 0.54 0.09 0.35)",
         analysis.derived.n_frames(),
         analysis.derived.markers.len(),
         bytes.len() as f64 / 1e6,
+        clip.status,
+        clip.iterations,
+        clip.evaluations,
         clip.params.q_strain,
         clip.params.q_slip,
         clip.params.eps_floor.unwrap_or(f64::NAN)

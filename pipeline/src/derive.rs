@@ -1,8 +1,6 @@
 //! Derive stage: from canonical tracks to segment strain, marker velocity, ground contact,
 //! cycle frequency, phase lags and the speed measures of eq. 2-1 and 2-2.
 
-use std::f64::consts::TAU;
-
 use peristalsis_ingest::{Tracks, TrialMeta};
 use peristalsis_models::RobotGeometry;
 use peristalsis_models::analytic::StrainWave;
@@ -344,9 +342,12 @@ pub fn derive(
         .max(dt_s)
         .min(0.1)
         .max(dt_s);
-    let series: Vec<UniformSeries> = segment_strain
+    // Four segments spread along the body carry the cycle as well as all of them do.
+    let mut picks: Vec<usize> = (0..4).map(|k| k * (n_segments - 1) / 3).collect();
+    picks.dedup();
+    let series: Vec<UniformSeries> = picks
         .iter()
-        .filter_map(|s| UniformSeries::resample(s, &time_s, spectral_dt))
+        .filter_map(|&s| UniformSeries::resample(&segment_strain[s], &time_s, spectral_dt))
         .collect();
     let nyquist = 0.5 / spectral_dt;
     let f_lo = (1.5 / duration_s).max(0.02);
@@ -465,7 +466,6 @@ pub fn derive(
     } else {
         f64::NAN
     };
-    let _ = TAU;
     Ok(Derived {
         time_s,
         frame: tracks.frame.clone(),

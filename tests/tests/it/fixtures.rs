@@ -30,8 +30,11 @@ fn fixtures_are_reproducible_from_their_recorded_commands() {
             let committed = std::fs::read(entry.path().join(file)).expect("committed");
             assert!(
                 made == committed,
-                "{}/{file} differs from `{command}`",
-                name.to_string_lossy()
+                "{}/{file} differs from `{command}` ({} vs {} bytes, {})",
+                name.to_string_lossy(),
+                made.len(),
+                committed.len(),
+                entry.path().join(file).display()
             );
         }
         checked += 1;
