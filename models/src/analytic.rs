@@ -99,7 +99,7 @@ impl StrainWave {
         (lo, hi)
     }
 
-    #[inline]
+    #[inline(always)]
     fn locate(&self, psi_rad: f64) -> (f64, usize, f64) {
         // `f64::floor` is a libm call on baseline x86-64; a truncating cast is an instruction.
         let x = psi_rad * (1.0 / TAU);
@@ -139,7 +139,7 @@ impl StrainWave {
     /// Integral of the clipped strain over cam phase from 0 to `psi_rad` (any real value).
     /// Exact for the clipped linear interpolant, so it is continuously differentiable in
     /// the floor (a node-wise clip would put kinks into the fit's cost).
-    #[inline]
+    #[inline(always)]
     pub fn integral(&self, psi_rad: f64) -> f64 {
         let (turns, i, u) = self.locate(psi_rad);
         let total = self.cum[self.cum.len() - 1];

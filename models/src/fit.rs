@@ -7,8 +7,9 @@
 //! unknowns (variable projection). The remaining cost in (cam phase, frequency, floor) is
 //! non-smooth because of the clipping plane, so it is minimised derivative-free: a grid scan
 //! of the cam phase (and floor) on a decimated copy of the data, then Nelder-Mead (argmin)
-//! from the best few grid points on a larger decimated copy (a robust multi-start); the
-//! linear parameters, residuals and standard errors use every sample.
+//! from the best few grid points on a larger decimated copy (a robust multi-start: short
+//! explorations, then the best run to convergence with restarts), and a Gauss-Newton polish;
+//! the polish, the linear parameters, residuals and standard errors use every sample.
 
 use std::f64::consts::TAU;
 
@@ -130,8 +131,8 @@ impl Default for FitOptions {
             max_iters: 1000,
             refine_frequency: true,
             frequency_window: 0.05,
-            scan_samples: 1000,
-            search_samples: 2500,
+            scan_samples: 600,
+            search_samples: 1000,
         }
     }
 }
@@ -364,7 +365,7 @@ impl<'a> Engine<'a> {
     }
 
     /// Model basis of marker `k` at sample `i`: `A = lambda/2pi E(psi)`, `B = V t`.
-    #[inline]
+    #[inline(always)]
     fn basis(&self, wave: &StrainWave, nl: &Nonlinear, phase_rad: f64, t: f64) -> (f64, f64) {
         let psi = nl.cam_phase_rad + TAU * nl.cam_frequency_hz * t - phase_rad;
         (
@@ -688,7 +689,7 @@ pub fn fit(
         // Every start explores briefly; only the best one is then run to convergence, so a
         // start stuck on a plateau cannot eat the iteration budget.
         let explore_iters = if starts.len() > 1 {
-            (options.max_iters / 5).max(10)
+            (options.max_iters / 16).max(10)
         } else {
             options.max_iters
         };
@@ -800,14 +801,15 @@ pub fn fit(
         cam_phase_rad: nl.cam_phase_rad.rem_euclid(TAU),
         cam_frequency_hz: nl.cam_frequency_hz,
     };
-    let params = if status == FitStatus::Converged {
-        polish(&engine, params, options, 4)
+    let (params, normal) = if status == FitStatus::Converged {
+        polish(&engine, params, lin.rss, options, 4)
     } else {
-        params
+        (params, None)
     };
     Ok(finish(
         &engine,
         params,
+        normal,
         status,
         iterations,
         evaluations,
@@ -911,6 +913,7 @@ fn not_converged(
 fn finish(
     engine: &Engine<'_>,
     params: WaveParams,
+    normal: Option<Normal>,
     status: FitStatus,
     iterations: u64,
     evaluations: u64,
@@ -928,6 +931,7 @@ fn finish(
     let mut offsets = Vec::with_capacity(problem.markers.len());
     let (mut rss, mut sst) = (0.0, 0.0);
     let (mut v_sse, mut v_sum, mut v_sumsq, mut v_n) = (0.0, 0.0, 0.0, 0.0);
+    let mut model_buf: Vec<f64> = Vec::new();
     for (marker, samples) in problem.markers.iter().zip(&engine.full) {
         let model_at = |i: usize| {
             let (a, b) = engine.basis(&wave, &nl, marker.phase_rad, problem.time_s[i]);
@@ -935,14 +939,17 @@ fn finish(
         };
         let n = samples.len() as f64;
         let (mut resid_sum, mut y_sum) = (0.0, 0.0);
+        model_buf.clear();
         for &i in samples {
-            resid_sum += marker.x_m[i] - model_at(i);
+            let m = model_at(i);
+            model_buf.push(m);
+            resid_sum += marker.x_m[i] - m;
             y_sum += marker.x_m[i];
         }
         let offset = if n > 0.0 { resid_sum / n } else { f64::NAN };
         let y_mean = if n > 0.0 { y_sum / n } else { 0.0 };
-        for &i in samples {
-            let r = marker.x_m[i] - offset - model_at(i);
+        for (&i, &m) in samples.iter().zip(&model_buf) {
+            let r = marker.x_m[i] - offset - m;
             rss += r * r;
             sst += (marker.x_m[i] - y_mean).powi(2);
         }
@@ -966,7 +973,7 @@ fn finish(
         }
     }
     let v_sst = v_sumsq - if v_n > 0.0 { v_sum * v_sum / v_n } else { 0.0 };
-    let std_errors = std_errors(engine, &params, rss, n_samples, options);
+    let std_errors = std_errors(engine, &params, normal, rss, n_samples, options);
     FitResult {
         variant: engine.variant,
         status,
@@ -1044,16 +1051,17 @@ fn normal_equations(engine: &Engine<'_>, params: &WaveParams, options: &FitOptio
     let (q, s) = (params.q_strain, params.q_slip);
     let mut jtj = DMatrix::<f64>::zeros(p, p);
     let mut jtr = vec![0.0; p];
-    let mut row = vec![0.0; p];
+    // At most five unknowns: fixed arrays keep the per-sample accumulation in registers.
+    let mut row = [0.0; 5];
     for (marker, samples) in problem.markers.iter().zip(&engine.full) {
         let n = samples.len() as f64;
         if n < 1.0 {
             continue;
         }
-        let mut sum = vec![0.0; p];
-        let mut sum_jr = vec![0.0; p];
+        let mut sum = [0.0; 5];
+        let mut sum_jr = [0.0; 5];
         let mut sum_r = 0.0;
-        let mut cross = DMatrix::<f64>::zeros(p, p);
+        let mut cross = [[0.0; 5]; 5];
         for &i in samples {
             let t = problem.time_s[i];
             let (a, b) = engine.basis(&wave, &base, marker.phase_rad, t);
@@ -1078,14 +1086,14 @@ fn normal_equations(engine: &Engine<'_>, params: &WaveParams, options: &FitOptio
                 sum[r] += row[r];
                 sum_jr[r] += row[r] * residual;
                 for c in r..p {
-                    cross[(r, c)] += row[r] * row[c];
+                    cross[r][c] += row[r] * row[c];
                 }
             }
         }
         for r in 0..p {
             jtr[r] += sum_jr[r] - sum[r] * sum_r / n;
             for c in r..p {
-                let centred = cross[(r, c)] - sum[r] * sum[c] / n;
+                let centred = cross[r][c] - sum[r] * sum[c] / n;
                 jtj[(r, c)] += centred;
                 if c != r {
                     jtj[(c, r)] += centred;
@@ -1099,21 +1107,23 @@ fn normal_equations(engine: &Engine<'_>, params: &WaveParams, options: &FitOptio
 /// Gauss-Newton polish on every sample of the nonlinear unknowns found by Nelder-Mead on
 /// the decimated copy (the linear ones are re-solved exactly after each step). A step is
 /// taken only if it lowers the residual sum of squares; at most `max_steps` steps.
+/// Returns the polished parameters and, when the last normal equations were formed at
+/// them, those equations (for the standard errors).
 fn polish(
     engine: &Engine<'_>,
     params: WaveParams,
+    rss: f64,
     options: &FitOptions,
     max_steps: usize,
-) -> WaveParams {
+) -> (WaveParams, Option<Normal>) {
     let nl_of = |p: &WaveParams| Nonlinear {
         cam_phase_rad: p.cam_phase_rad,
         cam_frequency_hz: p.cam_frequency_hz,
         eps_floor: p.eps_floor,
     };
-    let Some(mut best_rss) = engine.solve(&nl_of(&params), Subset::All).map(|l| l.rss) else {
-        return params;
-    };
+    let mut best_rss = rss;
     let mut current = params;
+    let mut last_normal = None;
     for _ in 0..max_steps {
         let normal = normal_equations(engine, &current, options);
         let Some(step) = normal
@@ -1124,9 +1134,16 @@ fn polish(
         else {
             break;
         };
+        // The Gauss-Newton model predicts the drop in RSS as J^T r . step; once that is
+        // negligible the optimum is reached and no trial solve is needed.
+        let predicted: f64 = normal.jtr.iter().zip(step.iter()).map(|(g, d)| g * d).sum();
+        if !(predicted > 1e-9 * best_rss) {
+            last_normal = Some(normal);
+            break;
+        }
         let mut improved = false;
         let mut scale = 1.0;
-        for _ in 0..4 {
+        for _ in 0..3 {
             let mut trial = current;
             for (u, d) in normal.unknowns.iter().zip(step.iter()) {
                 match u {
@@ -1160,7 +1177,7 @@ fn polish(
             break;
         }
     }
-    current
+    (current, last_normal)
 }
 
 /// Standard errors from the Jacobian of the residuals, offsets profiled out:
@@ -1169,11 +1186,13 @@ fn polish(
 fn std_errors(
     engine: &Engine<'_>,
     params: &WaveParams,
+    normal: Option<Normal>,
     rss: f64,
     n_samples: usize,
     options: &FitOptions,
 ) -> StdErrors {
-    let Normal { unknowns, jtj, .. } = normal_equations(engine, params, options);
+    let Normal { unknowns, jtj, .. } =
+        normal.unwrap_or_else(|| normal_equations(engine, params, options));
     let p = unknowns.len();
     let dof = n_samples as f64 - p as f64 - engine.problem.markers.len() as f64;
     if dof <= 0.0 {
