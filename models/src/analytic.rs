@@ -12,8 +12,9 @@ use crate::error::{ModelError, check};
 use crate::geometry::RobotGeometry;
 
 /// Nodes per cam revolution of the tabulated strain wave. Linear interpolation at this
-/// resolution is accurate to ~1e-5 in strain for the Table 1 geometry.
-pub const STRAIN_TABLE_NODES: usize = 2048;
+/// resolution gives the cycle-mean strain of the Table 1 geometry to 1e-5 (tested); a finer
+/// table costs the clipping variant more per evaluation than it gains.
+pub const STRAIN_TABLE_NODES: usize = 1024;
 
 /// One period of the strain wave as a function of cam phase, tabulated with its exact
 /// running integral so that positions (eq. 3-10) are closed-form lookups.
