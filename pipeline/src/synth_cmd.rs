@@ -55,6 +55,10 @@ pub struct SynthArgs {
     /// command line to `<stem>.truth.json`.
     #[arg(long)]
     pub out: PathBuf,
+    /// Sidecar whose robot geometry and calibration the synthetic trial uses (default: the
+    /// thesis' Table 1 robot). Its marker list, frame rate and calibration are ignored.
+    #[arg(long, value_name = "TOML")]
+    pub meta: Option<PathBuf>,
     /// Trial id written to the sidecar (default: the file stem).
     #[arg(long)]
     pub trial_id: Option<String>,
@@ -70,7 +74,7 @@ pub struct SynthArgs {
     /// Cam angle of the head actuator at t = 0, degrees.
     #[arg(long, default_value_t = 40.0)]
     pub cam_phase_deg: f64,
-    /// Motor speed, rpm (sidecar `robot.motor_rpm`).
+    /// Motor speed, rpm (sidecar `robot.motor_rpm`; overrides `--meta`).
     #[arg(long, default_value_t = 54.0)]
     pub rpm: f64,
     /// Number of markers (default: one per actuator, 12).
@@ -144,7 +148,18 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         .and_then(|s| s.to_str())
         .unwrap_or("trial")
         .to_string();
-    let mut meta = TrialMeta::default();
+    let mut meta = match &args.meta {
+        Some(path) => {
+            let mut m = TrialMeta::from_file(path)?;
+            m.markers = None;
+            m.marker_actuators = None;
+            m.frame_rate_hz = None;
+            // The export's units and axes are synth's own choice (flags below).
+            m.calibration = peristalsis_ingest::Calibration::default();
+            m
+        }
+        None => TrialMeta::default(),
+    };
     meta.robot.motor_rpm = args.rpm;
     meta.trial_id = Some(args.trial_id.clone().unwrap_or_else(|| stem.clone()));
     if args.no_time {

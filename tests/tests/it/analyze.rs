@@ -209,3 +209,62 @@ fn help_has_an_example_per_command() {
     let o = run(&["analyze", "--no-such-flag"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Guards `synth --meta`: another robot's geometry (3 waves, 18 actuators, wider cam arm)
+/// is written to the sidecar and recovered by the analysis.
+#[test]
+fn synth_takes_geometry_from_a_sidecar() {
+    let work = tempfile::tempdir().expect("tmp");
+    let meta = work.path().join("robot.toml");
+    std::fs::write(
+        &meta,
+        "[robot]\nn_actuators = 18\nn_waves = 3\ncam_revolutions_per_wave_passage = 3.0\nrest_length_m = 0.5\ncrank_arm_m = 0.06\n",
+    )
+    .expect("write");
+    let csv = work.path().join("other.csv");
+    let o = run_in(
+        work.path(),
+        &[
+            "synth",
+            "--out",
+            csv.to_str().expect("utf8"),
+            "--meta",
+            meta.to_str().expect("utf8"),
+            "--q-strain",
+            "0.5",
+            "--q-slip",
+            "0.1",
+            "--eps-floor",
+            "0.4",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sidecar = std::fs::read_to_string(work.path().join("other.toml")).expect("sidecar");
+    assert!(
+        sidecar.contains("n_actuators = 18") && sidecar.contains("n_waves = 3"),
+        "{sidecar}"
+    );
+    let out = work.path().join("out");
+    let o = run_in(
+        work.path(),
+        &[
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+            "--no-rrd",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = fit_json(&out.join("other"));
+    let clip = &json["variants"]["both_clip"];
+    assert_eq!(clip["status"], "converged", "{clip}");
+    assert!(
+        (clip["q_strain"]["value"].as_f64().expect("q") - 0.5).abs() < 0.02,
+        "{clip}"
+    );
+    assert!(
+        (clip["eps_floor"]["value"].as_f64().expect("f") - 0.4).abs() < 0.03,
+        "{clip}"
+    );
+}
