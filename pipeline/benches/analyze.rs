@@ -10,12 +10,10 @@
 use std::time::{Duration, Instant};
 
 use peristalsis_ingest::TrialMeta;
-use peristalsis_ingest::winanalyze::{
-    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
-    WinAnalyzeExport, WriteOptions, write_winanalyze,
-};
+use peristalsis_ingest::winanalyze::{Unit, WriteOptions, write_winanalyze};
 use peristalsis_pipeline::analyze::{AnalyzeOptions, analyze};
 use peristalsis_pipeline::synth::{SynthSpec, generate};
+use peristalsis_pipeline::synth_cmd::{ExportLayout, to_export};
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -46,42 +44,15 @@ fn main() {
         seed: 42,
     };
     let trial = generate(&spec);
-    let q = |v: f64| v.is_finite().then(|| (v * 1e7).round() / 1e4);
-    let export = WinAnalyzeExport {
-        dialect: Dialect {
-            separator: Separator::Semicolon,
-            decimal_comma: false,
-            bom: false,
-            line_ending: LineEnding::Lf,
-            unit: Some(Unit::Mm),
-            unit_row: false,
-            header_line: 0,
-            header: Vec::new(),
-            metadata: Metadata {
-                title: vec!["bench".into()],
-                pairs: Vec::new(),
-            },
-        },
-        time: Some(TimeColumn {
-            unit: TimeUnit::S,
-            values: trial.time_s.clone(),
-        }),
-        frame: Some((0..trial.time_s.len() as u32).collect()),
-        points: trial
-            .markers
-            .iter()
-            .enumerate()
-            .map(|(m, name)| PointTrack {
-                name: name.clone(),
-                unit: Some(Unit::Mm),
-                x: trial.x_m[m].iter().map(|&v| q(v)).collect(),
-                y: trial.y_m[m].iter().map(|&v| q(v)).collect(),
-            })
-            .collect(),
-        extras: Vec::new(),
-        row_lines: Vec::new(),
-        warnings: Vec::new(),
+    let layout = ExportLayout {
+        unit: Unit::Mm,
+        per_metre: 1000.0,
+        x_sign: 1.0,
+        with_time: true,
+        frame_rate_hz: 100.0,
+        title: "bench".into(),
     };
+    let export = to_export(&trial, &layout);
     let csv = dir.path().join("bench.csv");
     let bytes = write_winanalyze(&export, &WriteOptions::default());
     std::fs::write(&csv, &bytes).expect("write csv");
