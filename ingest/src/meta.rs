@@ -270,3 +270,52 @@ impl TrialMeta {
         Ok(())
     }
 }
+
+impl TrialMeta {
+    /// Merges sidecar layers, outermost first (e.g. `archive.toml` files from the archive
+    /// root down, then the trial's own sidecar): a key in a later layer overrides the same
+    /// key of an earlier one, tables merge key by key. Each layer must be valid on its own
+    /// (unknown keys are an error naming that file); the merge is validated as a whole.
+    pub fn from_layers(layers: &[(PathBuf, String)]) -> Result<Self, IngestError> {
+        let mut merged = toml::Table::new();
+        for (path, text) in layers {
+            Self::from_toml_str(text, path).or_else(|e| match e {
+                // A layer may leave cross-field checks to the merge (e.g. only n_waves set).
+                IngestError::Sidecar { ref message, .. } if message.starts_with('`') => {
+                    Ok(Self::default())
+                }
+                other => Err(other),
+            })?;
+            let table: toml::Table = toml::from_str(text).map_err(|err| IngestError::Sidecar {
+                path: path.clone(),
+                message: err.to_string(),
+            })?;
+            merge_tables(&mut merged, table);
+        }
+        let last = layers
+            .last()
+            .map_or_else(|| PathBuf::from("<defaults>"), |(p, _)| p.clone());
+        let meta: TrialMeta =
+            toml::Value::Table(merged)
+                .try_into()
+                .map_err(|err: toml::de::Error| IngestError::Sidecar {
+                    path: last.clone(),
+                    message: err.to_string(),
+                })?;
+        meta.validate(&last)?;
+        Ok(meta)
+    }
+}
+
+fn merge_tables(into: &mut toml::Table, from: toml::Table) {
+    for (key, value) in from {
+        match (into.get_mut(&key), value) {
+            (Some(toml::Value::Table(existing)), toml::Value::Table(incoming)) => {
+                merge_tables(existing, incoming)
+            }
+            (_, value) => {
+                into.insert(key, value);
+            }
+        }
+    }
+}

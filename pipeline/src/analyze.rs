@@ -529,6 +529,17 @@ impl Analysis {
         out_dir: &Path,
         options: &AnalyzeOptions,
     ) -> Result<PathBuf, PipelineError> {
+        self.write_with(out_dir, options, |_| Ok(()))
+    }
+
+    /// As [`write`](Self::write), with `extra` adding files to the trial folder before it is
+    /// renamed into place.
+    pub fn write_with(
+        &self,
+        out_dir: &Path,
+        options: &AnalyzeOptions,
+        extra: impl FnOnce(&Path) -> Result<(), PipelineError>,
+    ) -> Result<PathBuf, PipelineError> {
         let trial_id = self.trial_id().to_string();
         let summary_md = peristalsis_reports::trial_markdown(&self.summary());
         output::write_trial_dir(out_dir, &trial_id, |dir| {
@@ -552,6 +563,7 @@ impl Analysis {
             if options.write_rrd {
                 self.write_recording(&dir.join(format!("{trial_id}.rrd")))?;
             }
+            extra(dir)?;
             Ok(())
         })
     }

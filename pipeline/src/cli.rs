@@ -36,6 +36,16 @@ Exit codes: 0 ok, 1 analysis failed, 2 bad input or usage."
     /// Show what the reader sees in an export: dialect, markers, frames, rate, units, gaps.
     #[command(after_help = "Example:\n  peristalsis inspect fixtures/p2-comma-decimal/trial.csv")]
     Inspect(InspectArgs),
+    /// Analyze every trial of an archive, in parallel and incrementally.
+    #[command(
+        after_help = "Example:\n  peristalsis batch archive/ --out results/ --jobs 2\n  peristalsis batch archive/ --out results/shard-3 --shard 3/8   # one Slurm array task\n\n\
+Writes <out>/<trial>/... for every trial, <out>/manifest.json and <out>/summary.{parquet,csv,md}.\n\
+Exit codes: 0 all trials ok, 1 some trial failed (listed at the end), 2 bad usage."
+    )]
+    Batch(BatchArgs),
+    /// Batch summaries: `merge` joins shard outputs into one summary.
+    #[command(subcommand)]
+    Summary(SummaryCommand),
     /// Write a synthetic trial (export + sidecar + ground truth) from a known model.
     #[command(
         after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
@@ -95,6 +105,49 @@ pub struct AnalyzeArgs {
     pub json: bool,
 }
 
+/// `peristalsis batch`.
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// Archive folder: every `*.csv` below it is a trial (hidden folders are skipped); an
+    /// `archive.toml` at any level gives sidecar defaults for the trials below it.
+    pub archive: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Trials analyzed in parallel (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Process only shard i of n (0 <= i < n): the trials whose key hashes to i modulo n.
+    #[arg(long, value_name = "i/n")]
+    pub shard: Option<crate::batch::Shard>,
+    /// Re-analyze trials whose inputs and settings are unchanged.
+    #[arg(long)]
+    pub force: bool,
+    /// Go on past failed trials. This is the default; the flag is accepted for scripts.
+    #[arg(long)]
+    pub continue_on_error: bool,
+    /// Skip the Rerun recordings.
+    #[arg(long)]
+    pub no_rrd: bool,
+}
+
+/// `peristalsis summary ...`.
+#[derive(Debug, Subcommand)]
+pub enum SummaryCommand {
+    /// Merge the outputs of `batch --shard` runs into one summary.
+    #[command(
+        after_help = "Example:\n  peristalsis summary merge results/shard-* --out results/all"
+    )]
+    Merge {
+        /// Output folders of the shards.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged summary goes.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
 /// `peristalsis inspect`.
 #[derive(Debug, Args)]
 pub struct InspectArgs {
@@ -141,6 +194,17 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => run_analyze(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
+        Command::Batch(args) => run_batch(&args),
+        Command::Summary(SummaryCommand::Merge { dirs, out }) => {
+            let rows = crate::batch::merge_summaries(&dirs, &out)?;
+            println!(
+                "merged {} trials from {} folders into {}",
+                rows.len(),
+                dirs.len(),
+                out.display()
+            );
+            Ok(())
+        }
     }
 }
 
@@ -228,6 +292,44 @@ pub fn short_table(a: &analyze::Analysis, dir: &Path) -> String {
     }
     out.push_str(&format!("results: {}\n", dir.display()));
     out
+}
+
+fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
+    let options = crate::batch::BatchOptions {
+        analyze: AnalyzeOptions {
+            write_rrd: !args.no_rrd,
+            ..AnalyzeOptions::default()
+        },
+        jobs: args.jobs,
+        shard: args.shard,
+        force: args.force,
+    };
+    let started = std::time::Instant::now();
+    let report = crate::batch::run_batch(&args.archive, &args.out, &options)?;
+    println!(
+        "{} trials: {} analyzed, {} unchanged, {} failed in {:.1} s; summary: {}",
+        report.rows.len(),
+        report.analyzed,
+        report.skipped,
+        report.failed.len(),
+        started.elapsed().as_secs_f64(),
+        args.out.join("summary.md").display()
+    );
+    if !report.failed.is_empty() {
+        for (id, error) in &report.failed {
+            println!("FAILED {id}: {error}");
+        }
+        return Err(PipelineError::Analysis {
+            path: args.archive.clone(),
+            message: format!(
+                "{} of {} trials failed",
+                report.failed.len(),
+                report.rows.len()
+            ),
+        }
+        .into());
+    }
+    Ok(())
 }
 
 fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {

@@ -4,6 +4,7 @@
 //! ([`peristalsis_models::fit`]) -> outputs (Parquet, JSON, Markdown, Rerun `.rrd`).
 
 pub mod analyze;
+pub mod batch;
 pub mod cli;
 pub mod derive;
 pub mod error;

@@ -1,6 +1,7 @@
 //! Integration tests that run the real `peristalsis` binary.
 
 mod analyze;
+mod batch;
 mod fixtures;
 mod malformed;
 mod rrd;
