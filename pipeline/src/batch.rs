@@ -29,8 +29,12 @@ use crate::output::{self, write_atomic};
 pub const ARCHIVE_TOML: &str = "archive.toml";
 /// Manifest file in the output folder.
 pub const MANIFEST: &str = "manifest.json";
-/// Per-trial summary row kept in each trial's output folder.
-pub const ROW_FILE: &str = "row.json";
+/// Per-trial manifest entry (input hash and summary row) kept in each trial's output
+/// folder, written atomically with the results: the record a resumed batch trusts.
+pub const ENTRY_FILE: &str = "batch-entry.json";
+/// The manifest is rewritten after this many finished trials (and at the end): rewriting
+/// it after every trial would cost O(trials^2).
+const MANIFEST_SAVE_EVERY: usize = 32;
 
 /// A trial found in the archive.
 #[derive(Debug, Clone)]
@@ -340,6 +344,7 @@ fn analyze_one(
     out: &Path,
     options: &AnalyzeOptions,
     claims: &Mutex<BTreeMap<String, String>>,
+    hash: &str,
 ) -> Result<SummaryRow, PipelineError> {
     let mut layers = Vec::with_capacity(input.meta_layers.len());
     for p in &input.meta_layers {
@@ -375,12 +380,16 @@ fn analyze_one(
     }
     let analysis = analyze::analyze_loaded(trial, options)?;
     let row = SummaryRow::from_analysis(&id, &analysis);
-    let row_json = serde_json::to_string_pretty(&row).map_err(|e| PipelineError::Output {
+    let entry = ManifestEntry {
+        hash: hash.to_string(),
+        row: row.clone(),
+    };
+    let row_json = serde_json::to_string_pretty(&entry).map_err(|e| PipelineError::Output {
         path: out.join(&id),
         message: e.to_string(),
     })?;
     analysis.write_with(out, options, |dir| {
-        output::write_file(&dir.join(ROW_FILE), row_json.as_bytes())
+        output::write_file(&dir.join(ENTRY_FILE), row_json.as_bytes())
     })?;
     Ok(row)
 }
@@ -454,9 +463,12 @@ pub fn run_batch(
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let failed_count = std::sync::atomic::AtomicUsize::new(0);
+    let finished = std::sync::atomic::AtomicUsize::new(0);
     let skipped_count = std::sync::atomic::AtomicUsize::new(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs.unwrap_or(0))
+        // polars and the Rerun encoder nest deeply; the 2 MiB default overflowed.
+        .stack_size(32 << 20)
         .build()
         .map_err(|e| PipelineError::Usage(format!("--jobs: {e}")))?;
     let results: Vec<SummaryRow> = pool.install(|| {
@@ -466,10 +478,17 @@ pub fn run_batch(
                 let hash = input_hash(input, &settings)
                     .map(|h| format!("{h:016x}"))
                     .map_err(|e| e.to_string());
+                // The manifest, else the entry inside a trial folder that a killed run
+                // finished after its last manifest save.
                 let previous = manifest
                     .lock()
                     .ok()
-                    .and_then(|m| m.trials.get(&input.key).cloned());
+                    .and_then(|m| m.trials.get(&input.key).cloned())
+                    .or_else(|| {
+                        let text =
+                            std::fs::read_to_string(out.join(&input.key).join(ENTRY_FILE)).ok()?;
+                        serde_json::from_str::<ManifestEntry>(&text).ok()
+                    });
                 let row = match (&hash, previous) {
                     (Ok(h), Some(prev))
                         if !options.force && &prev.hash == h && out.join(&prev.row.id).is_dir() =>
@@ -486,8 +505,8 @@ pub fn run_batch(
                         prev.row
                     }
                     _ => {
-                        let row = match hash.as_ref().map_err(Clone::clone).and_then(|_| {
-                            analyze_one(input, out, &options.analyze, &claims)
+                        let row = match hash.as_ref().map_err(Clone::clone).and_then(|h| {
+                            analyze_one(input, out, &options.analyze, &claims, h)
                                 .map_err(|e| e.to_string())
                         }) {
                             Ok(row) => row,
@@ -505,8 +524,12 @@ pub fn run_batch(
                                     row: row.clone(),
                                 },
                             );
-                            if let Err(e) = m.save(out) {
-                                tracing::error!("{e}");
+                            let done =
+                                finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                            if done % MANIFEST_SAVE_EVERY == 0 {
+                                if let Err(e) = m.save(out) {
+                                    tracing::error!("{e}");
+                                }
                             }
                         }
                         row
@@ -523,6 +546,9 @@ pub fn run_batch(
             .collect()
     });
     bar.finish_and_clear();
+    if let Ok(m) = manifest.lock() {
+        m.save(out)?;
+    }
     let mut rows = results;
     rows.sort_by(|a, b| a.id.cmp(&b.id));
     let failed: Vec<(String, String)> = rows

@@ -226,7 +226,7 @@ fn batch_killed_at_any_point_resumes_cleanly() {
             if entry.path().is_dir() && !name.starts_with('.') {
                 for f in [
                     "fit.json",
-                    "row.json",
+                    "batch-entry.json",
                     "summary.md",
                     "tracks.parquet",
                     "derived.parquet",
