@@ -498,8 +498,10 @@ impl Analysis {
     pub fn write_recording(&self, path: &Path) -> Result<(), PipelineError> {
         let d = &self.derived;
         let curves = self.head_curves();
-        let fit_md = peristalsis_reports::fit_table_markdown(&self.fit_rows());
-        let metadata_md = metadata_markdown(self);
+        // One summary serves both text documents (it holds the fit rows too).
+        let summary = self.summary();
+        let fit_md = peristalsis_reports::fit_table_markdown(&summary.fits);
+        let metadata_md = metadata_markdown(&summary);
         let input = RecordingInput {
             trial_id: self.trial_id(),
             time_s: &d.time_s,
@@ -569,8 +571,7 @@ impl Analysis {
     }
 }
 
-fn metadata_markdown(a: &Analysis) -> String {
-    let s = a.summary();
+fn metadata_markdown(s: &TrialSummary) -> String {
     let mut out = format!("# {}\n\n", s.trial_id);
     for (k, v) in &s.metadata {
         out.push_str(&format!("- **{k}**: {v}\n"));

@@ -490,16 +490,12 @@ pub fn run_batch(
                         serde_json::from_str::<ManifestEntry>(&text).ok()
                     });
                 let row = match (&hash, previous) {
+                    // Unchanged inputs: reuse the result, a recorded failure included
+                    // (its folder does not exist); `--force` re-runs.
                     (Ok(h), Some(prev))
-                        if !options.force && &prev.hash == h && out.join(&prev.row.id).is_dir() =>
-                    {
-                        skipped_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        prev.row
-                    }
-                    (Ok(_), Some(prev))
                         if !options.force
-                            && hash.as_ref().is_ok_and(|h| &prev.hash == h)
-                            && prev.row.status == "failed" =>
+                            && &prev.hash == h
+                            && (prev.row.status == "failed" || out.join(&prev.row.id).is_dir()) =>
                     {
                         skipped_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                         prev.row

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use peristalsis_ingest::TrialMeta;
 use peristalsis_models::fit::Variant;
 
 use crate::analyze::{self, AnalyzeOptions, FitMarkers};
@@ -336,12 +335,4 @@ fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {
     let report = peristalsis_ingest::inspect(&args.export, args.meta.as_deref())?;
     print!("{report}");
     Ok(())
-}
-
-/// Reads a sidecar given on the command line, else the defaults.
-pub fn meta_or_default(path: Option<&Path>) -> Result<TrialMeta, PipelineError> {
-    match path {
-        Some(p) => Ok(TrialMeta::from_file(p)?),
-        None => Ok(TrialMeta::default()),
-    }
 }
