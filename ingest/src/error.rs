@@ -298,6 +298,73 @@ pub enum IngestError {
         /// The sidecar that was used, if any.
         sidecar: Option<PathBuf>,
     },
+    /// The MCAP container is damaged: truncated, a bad CRC, an undecodable record.
+    #[error(
+        "{path}: MCAP file broken at byte offset {offset} ({what}): {message}; {messages_read} \
+         marker message(s) were read before the damage (rerun with `--salvage` to keep them)"
+    )]
+    McapBroken {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Byte offset of the record (or chunk) that could not be read.
+        offset: u64,
+        /// Which record: e.g. `chunk record 3`, `record 17 inside the chunk at byte 4096`.
+        what: String,
+        /// What went wrong, from the MCAP reader.
+        message: String,
+        /// Supported marker messages decoded before the damage.
+        messages_read: u64,
+    },
+    /// A message of a marker channel does not match its schema.
+    #[error(
+        "{path}: message {index} on channel `{topic}` (schema {schema}, log time {log_time_ns} ns, \
+         record at byte {offset}): {message}"
+    )]
+    McapMessage {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Topic of the channel.
+        topic: String,
+        /// Schema name.
+        schema: String,
+        /// 1-based index of the message on its channel.
+        index: u64,
+        /// Log time of the message, ns.
+        log_time_ns: u64,
+        /// Byte offset of the enclosing record (the chunk for chunked files).
+        offset: u64,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// No channel carries a supported marker schema.
+    #[error(
+        "{path}: no marker channel; expected a channel with JSON messages of one of the schemas \
+         {supported}; channels found: {found}"
+    )]
+    McapNoMarkers {
+        /// The MCAP file.
+        path: PathBuf,
+        /// The supported schema names.
+        supported: String,
+        /// The channels present with their schemas and why each was skipped.
+        found: String,
+    },
+    /// The `peristalsis.trial` metadata record is invalid.
+    #[error("{path}: metadata record `peristalsis.trial`: {message}")]
+    McapTrialRecord {
+        /// The MCAP file.
+        path: PathBuf,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// An MCAP file could not be written.
+    #[error("{path}: cannot write MCAP: {message}")]
+    McapWrite {
+        /// The output file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
 }
 
 /// How an optional sidecar is named in messages.
@@ -331,7 +398,12 @@ impl IngestError {
             | Self::MissingUnit { path, .. }
             | Self::TooFewMarkers { path, .. }
             | Self::NoDataRows { path, .. }
-            | Self::MissingTime { path, .. } => path,
+            | Self::MissingTime { path, .. }
+            | Self::McapBroken { path, .. }
+            | Self::McapMessage { path, .. }
+            | Self::McapNoMarkers { path, .. }
+            | Self::McapTrialRecord { path, .. }
+            | Self::McapWrite { path, .. } => path,
         }
     }
 }

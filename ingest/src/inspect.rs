@@ -6,8 +6,12 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::error::IngestError;
-use crate::load::{LoadedTrial, mean, median, resolve_meta, trial_from_export};
-use crate::winanalyze::{Dialect, Unit, WinAnalyzeExport, read_winanalyze_file};
+use crate::load::{
+    LoadOptions, LoadedTrial, SourceFormat, load_mcap, mean, median, resolve_meta,
+    trial_from_export,
+};
+use crate::mcap_io::is_mcap_file;
+use crate::winanalyze::{Unit, WinAnalyzeExport, read_winanalyze_file};
 
 /// Where the reported frame rate comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -56,8 +60,9 @@ pub struct InspectReport {
     pub meta_source: Option<PathBuf>,
     /// Trial id.
     pub trial: String,
-    /// Detected dialect (with metadata lines).
-    pub dialect: Dialect,
+    /// What the export is: a WINanalyze CSV with its dialect, or an MCAP with its layout
+    /// and channels (including the skipped ones and why).
+    pub format: SourceFormat,
     /// Whether time comes from a time column (else from frame numbers and the frame rate).
     pub has_time_column: bool,
     /// Whether the export has a frame column.
@@ -139,7 +144,7 @@ impl InspectReport {
             source: trial.source.clone(),
             meta_source: trial.meta_source.clone(),
             trial: tracks.trial.clone(),
-            dialect: trial.dialect.clone(),
+            format: trial.format.clone(),
             has_time_column: raw.time.is_some(),
             has_frame_column: raw.frame.is_some(),
             n_frames: tracks.n_frames(),
@@ -166,6 +171,33 @@ impl InspectReport {
 /// Reads an export like [`crate::load_trial`] and summarizes it. Fails with the same
 /// errors as loading.
 pub fn inspect(export: &Path, meta_path: Option<&Path>) -> Result<InspectReport, IngestError> {
+    inspect_with(export, meta_path, &LoadOptions::default())
+}
+
+/// [`inspect`] with load options (`--salvage`).
+pub fn inspect_with(
+    export: &Path,
+    meta_path: Option<&Path>,
+    options: &LoadOptions,
+) -> Result<InspectReport, IngestError> {
+    if is_mcap_file(export) {
+        let sidecar = match meta_path {
+            Some(p) => Some(p.to_path_buf()),
+            None => crate::TrialMeta::sidecar_for(export),
+        };
+        let sidecar = match sidecar {
+            Some(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|source| IngestError::Io {
+                    path: path.clone(),
+                    source,
+                })?;
+                Some((path, text))
+            }
+            None => None,
+        };
+        let (trial, raw) = load_mcap(export, Vec::new(), sidecar, options)?;
+        return Ok(InspectReport::new(&trial, &raw.table));
+    }
     let (meta, meta_source) = resolve_meta(export, meta_path)?;
     let raw = read_winanalyze_file(export)?;
     let trial = trial_from_export(&raw, export, meta, meta_source)?;
@@ -174,34 +206,86 @@ pub fn inspect(export: &Path, meta_path: Option<&Path>) -> Result<InspectReport,
 
 impl fmt::Display for InspectReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let d = &self.dialect;
         writeln!(f, "export:     {}", self.source.display())?;
         match &self.meta_source {
             Some(p) => writeln!(f, "sidecar:    {}", p.display())?,
             None => writeln!(f, "sidecar:    (none, defaults)")?,
         }
         writeln!(f, "trial:      {}", self.trial)?;
-        writeln!(
-            f,
-            "dialect:    separator {}, decimal {}, {}{}, header at line {}{}",
-            d.separator,
-            if d.decimal_comma { "comma" } else { "point" },
-            d.line_ending,
-            if d.bom { ", UTF-8 BOM" } else { "" },
-            d.header_line,
-            if d.unit_row { ", unit row" } else { "" },
-        )?;
-        for title in &d.metadata.title {
-            writeln!(f, "title:      {title}")?;
+        match &self.format {
+            SourceFormat::WinAnalyze(d) => {
+                writeln!(
+                    f,
+                    "dialect:    separator {}, decimal {}, {}{}, header at line {}{}",
+                    d.separator,
+                    if d.decimal_comma { "comma" } else { "point" },
+                    d.line_ending,
+                    if d.bom { ", UTF-8 BOM" } else { "" },
+                    d.header_line,
+                    if d.unit_row { ", unit row" } else { "" },
+                )?;
+                for title in &d.metadata.title {
+                    writeln!(f, "title:      {title}")?;
+                }
+                for (k, v) in &d.metadata.pairs {
+                    writeln!(f, "metadata:   {k}: {v}")?;
+                }
+                writeln!(
+                    f,
+                    "unit:       {}",
+                    d.unit.map_or("mixed or none (see markers)", Unit::as_str)
+                )?;
+            }
+            SourceFormat::Mcap(info) => {
+                writeln!(
+                    f,
+                    "mcap:       {} bytes, profile `{}`, written by `{}`",
+                    info.file_bytes, info.profile, info.library
+                )?;
+                writeln!(
+                    f,
+                    "layout:     {} chunk(s){}, {}, {}, {} message(s)",
+                    info.chunks,
+                    if info.compressions.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", info.compressions.join(", "))
+                    },
+                    if info.has_summary {
+                        "summary section"
+                    } else {
+                        "no summary section"
+                    },
+                    if info.indexed { "indexed" } else { "not indexed" },
+                    info.messages
+                )?;
+                writeln!(
+                    f,
+                    "schema:     {}",
+                    info.marker_schema.map_or("(none)", |s| s.name())
+                )?;
+                for c in &info.channels {
+                    writeln!(
+                        f,
+                        "channel:    {} `{}` schema `{}` ({}), {} message(s): {}",
+                        c.id,
+                        c.topic,
+                        c.schema,
+                        c.message_encoding,
+                        c.messages,
+                        c.skipped
+                            .as_ref()
+                            .map_or_else(|| "used".to_owned(), |why| format!("skipped: {why}"))
+                    )?;
+                }
+                if !info.metadata_records.is_empty() {
+                    writeln!(f, "records:    {}", info.metadata_records.join(", "))?;
+                }
+                if let Some(s) = &info.salvaged {
+                    writeln!(f, "SALVAGED:   {s}")?;
+                }
+            }
         }
-        for (k, v) in &d.metadata.pairs {
-            writeln!(f, "metadata:   {k}: {v}")?;
-        }
-        writeln!(
-            f,
-            "unit:       {}",
-            d.unit.map_or("mixed or none (see markers)", Unit::as_str)
-        )?;
         writeln!(
             f,
             "frames:     {} (frame {}..{}, {}), duration {:.6} s",

@@ -7,18 +7,25 @@
 //!   [`write_winanalyze`] writes one in any dialect variant.
 //! * [`load_trial`] reads an export plus its `trial.toml` sidecar and returns calibrated
 //!   [`Tracks`] in a [`LoadedTrial`].
+//! * [`mcap_io`] reads MCAP marker recordings (three schemas) and writes
+//!   `peristalsis.MarkerFrame` files.
 //! * [`inspect`] summarizes an export for `peristalsis inspect`.
 
 pub mod error;
 pub mod inspect;
 pub mod load;
+pub mod mcap_io;
 pub mod meta;
 pub mod tracks;
 pub mod winanalyze;
 
 pub use error::IngestError;
 pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
-pub use load::{LoadedTrial, load_trial, resolve_meta, trial_from_export};
+pub use load::{
+    LoadOptions, LoadedTrial, SourceFormat, load_mcap, load_trial, load_trial_with, resolve_meta,
+    trial_from_export,
+};
+pub use mcap_io::{McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file};
 pub use meta::{AxisSign, Calibration, RobotMeta, TrialMeta};
 pub use tracks::Tracks;
 pub use winanalyze::{

@@ -5,7 +5,37 @@ use std::path::{Path, PathBuf};
 use crate::error::IngestError;
 use crate::meta::{AxisSign, TrialMeta};
 use crate::tracks::Tracks;
+use crate::mcap_io::{
+    MarkerSchema, McapExport, McapInfo, McapReadOptions, is_mcap_file, read_mcap_file,
+};
 use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
+
+/// What kind of export a trial was read from.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub enum SourceFormat {
+    /// A WINanalyze CSV export and its dialect.
+    WinAnalyze(Dialect),
+    /// An MCAP recording: layout and channels.
+    Mcap(Box<McapInfo>),
+}
+
+impl SourceFormat {
+    /// `winanalyze` or `mcap`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::WinAnalyze(_) => "winanalyze",
+            Self::Mcap(_) => "mcap",
+        }
+    }
+}
+
+/// Settings of [`load_trial_with`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoadOptions {
+    /// For a damaged MCAP file: keep the messages before the damage and mark the trial as
+    /// salvaged, instead of failing.
+    pub salvage: bool,
+}
 
 /// A trial ready for analysis: calibrated tracks plus where everything came from.
 #[derive(Debug, Clone)]
@@ -16,8 +46,10 @@ pub struct LoadedTrial {
     pub meta_source: Option<PathBuf>,
     /// Calibrated tracks, markers head first.
     pub tracks: Tracks,
-    /// How the export was written.
-    pub dialect: Dialect,
+    /// What the export was and how it was written.
+    pub format: SourceFormat,
+    /// Where a damaged MCAP file broke, when `--salvage` kept what came before.
+    pub salvaged: Option<String>,
     /// Everything tolerated or decided automatically (axis flip, dropped points, ...).
     pub warnings: Vec<String>,
     /// The export file.
@@ -57,10 +89,86 @@ pub fn resolve_meta(
 /// * Markers: the sidecar's `markers` order (points not listed are dropped with a
 ///   warning), else every point ordered by mean calibrated x, largest (head) first.
 /// * Trial id: the sidecar's `trial_id`, else the export's file stem.
+///
+/// An MCAP file (recognised by its magic bytes) is read with [`crate::mcap_io`]; its
+/// `peristalsis.trial` record is a metadata layer below the sidecar.
 pub fn load_trial(export: &Path, meta_path: Option<&Path>) -> Result<LoadedTrial, IngestError> {
+    load_trial_with(export, meta_path, &LoadOptions::default())
+}
+
+/// [`load_trial`] with options.
+pub fn load_trial_with(
+    export: &Path,
+    meta_path: Option<&Path>,
+    options: &LoadOptions,
+) -> Result<LoadedTrial, IngestError> {
+    if is_mcap_file(export) {
+        let sidecar = match meta_path {
+            Some(path) => Some(path.to_path_buf()),
+            None => TrialMeta::sidecar_for(export),
+        };
+        let sidecar = match sidecar {
+            Some(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|source| IngestError::Io {
+                    path: path.clone(),
+                    source,
+                })?;
+                Some((path, text))
+            }
+            None => None,
+        };
+        return load_mcap(export, Vec::new(), sidecar, options).map(|(trial, _)| trial);
+    }
     let (meta, meta_source) = resolve_meta(export, meta_path)?;
     let raw = read_winanalyze_file(export)?;
     trial_from_export(&raw, export, meta, meta_source)
+}
+
+/// Reads an MCAP trial. Metadata layers, outermost first: `defaults` (e.g. the
+/// `archive.toml`s of a batch), then the file's `peristalsis.trial` record, then the
+/// trial's own `sidecar`, so a sidecar overrides the record and the record overrides
+/// archive defaults. Returns the raw export too (for `inspect` and `convert`).
+pub fn load_mcap(
+    export: &Path,
+    defaults: Vec<(PathBuf, String)>,
+    sidecar: Option<(PathBuf, String)>,
+    options: &LoadOptions,
+) -> Result<(LoadedTrial, McapExport), IngestError> {
+    let mut layers = defaults;
+    let mut raw = read_mcap_file(
+        export,
+        &McapReadOptions {
+            salvage: options.salvage,
+            marker_names: None,
+        },
+    )?;
+    if let Some(text) = raw.trial_record_toml(export)? {
+        layers.push((
+            PathBuf::from(format!("{}#peristalsis.trial", export.display())),
+            text,
+        ));
+    }
+    layers.extend(sidecar);
+    let meta_source = layers.last().map(|(p, _)| p.clone());
+    let meta = if layers.is_empty() {
+        TrialMeta::default()
+    } else {
+        TrialMeta::from_layers(&layers)?
+    };
+    // PointsAnnotation points are anonymous (head to tail): the metadata's `markers` names
+    // them when it has one name per point.
+    if raw.info.marker_schema == Some(MarkerSchema::PointsAnnotation)
+        && let Some(names) = &meta.markers
+        && names.len() == raw.table.points.len()
+    {
+        for (point, name) in raw.table.points.iter_mut().zip(names) {
+            point.name = name.clone();
+        }
+    }
+    let mut trial = trial_from_export(&raw.table, export, meta, meta_source)?;
+    trial.format = SourceFormat::Mcap(Box::new(raw.info.clone()));
+    trial.salvaged = raw.info.salvaged.clone();
+    Ok((trial, raw))
 }
 
 /// The calibration and selection steps of [`load_trial`] on an export already in memory;
@@ -374,7 +482,8 @@ pub fn trial_from_export(
             x_m: x_sorted,
             y_m: y_sorted,
         },
-        dialect: raw.dialect.clone(),
+        format: SourceFormat::WinAnalyze(raw.dialect.clone()),
+        salvaged: None,
         warnings,
         source: source.to_path_buf(),
     })

@@ -104,7 +104,7 @@ impl fmt::Display for LineEnding {
 }
 
 /// Length unit of coordinate columns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 pub enum Unit {
     /// Image pixels; needs `calibration.metres_per_unit`.
     Px,

@@ -390,7 +390,7 @@ impl Analysis {
                         p.display().to_string()
                     }),
             ),
-            ("dialect".into(), dialect_text(&self.trial.dialect)),
+            format_line(&self.trial.format),
             (
                 "rest length of actuated section".into(),
                 format!("{} m", meta.robot.rest_length_m),
@@ -586,14 +586,42 @@ fn metadata_markdown(s: &TrialSummary) -> String {
     out
 }
 
-fn dialect_text(d: &peristalsis_ingest::winanalyze::Dialect) -> String {
-    format!(
-        "separator {:?}, decimal {}, unit {}, {}{}{}",
-        d.separator,
-        if d.decimal_comma { "comma" } else { "point" },
-        d.unit.map_or("per column".to_string(), |u| u.to_string()),
-        d.line_ending.as_str(),
-        if d.bom { ", BOM" } else { "" },
-        if d.unit_row { ", unit row" } else { "" },
-    )
+/// The summary's line on the export format: the CSV dialect, or the MCAP layout.
+fn format_line(format: &peristalsis_ingest::SourceFormat) -> (String, String) {
+    match format {
+        peristalsis_ingest::SourceFormat::WinAnalyze(d) => (
+            "dialect".into(),
+            format!(
+                "separator {:?}, decimal {}, unit {}, {}{}{}",
+                d.separator,
+                if d.decimal_comma { "comma" } else { "point" },
+                d.unit.map_or("per column".to_string(), |u| u.to_string()),
+                d.line_ending.as_str(),
+                if d.bom { ", BOM" } else { "" },
+                if d.unit_row { ", unit row" } else { "" },
+            ),
+        ),
+        peristalsis_ingest::SourceFormat::Mcap(info) => (
+            "mcap".into(),
+            format!(
+                "schema {}, {} chunk(s) ({}), {}{}",
+                info.marker_schema.map_or("-", |s| s.name()),
+                info.chunks,
+                if info.compressions.is_empty() {
+                    "unchunked".to_owned()
+                } else {
+                    info.compressions.join(", ")
+                },
+                if info.has_summary {
+                    "summary section"
+                } else {
+                    "no summary section"
+                },
+                info.salvaged
+                    .as_ref()
+                    .map(|s| format!(", SALVAGED: {s}"))
+                    .unwrap_or_default()
+            ),
+        ),
+    }
 }

@@ -33,7 +33,10 @@ fn auto_flip_orders_head_first_and_uses_file_rate() {
     assert_eq!(tr.time_s, [0.0, 0.01, 0.02, 0.03, 0.04]);
     let y = Some(5.0 * 0.001);
     assert_eq!(tr.y_m[2], [y, None, None, None, y]);
-    assert_eq!(t.dialect.unit, Some(Unit::Mm));
+    match &t.format {
+        peristalsis_ingest::SourceFormat::WinAnalyze(d) => assert_eq!(d.unit, Some(Unit::Mm)),
+        other => panic!("not a CSV: {other:?}"),
+    }
 }
 
 #[test]
