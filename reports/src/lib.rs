@@ -1,253 +1,52 @@
-//! Human-facing outputs of peristalsis. This crate renders plain data (no polars, no
-//! rerun types) into Markdown; the pipeline fills the structs.
+//! Human-facing outputs of peristalsis. This crate renders plain data (no polars, no rerun
+//! types) into Markdown (`summary.md`) and self-contained HTML reports with inline SVG plots
+//! (`report.html`); the pipeline fills the structs.
+//!
+//! HTML reports: [`trial_html`], [`batch_html`], [`comparison_html`], [`controller_html`],
+//! [`simulation_html`]. Every plot sits in `<figure class="plot" data-plot="NAME">` holding
+//! exactly one inline `<svg>`; a plot that cannot be drawn (no finite data) is a
+//! `<figure class="plot-empty" data-plot="NAME">` with a note. See `reports/README.md`.
 
-use std::fmt::Write as _;
+mod batch;
+pub mod colour;
+mod comparison;
+mod controller;
+mod format;
+pub mod markdown;
+mod page;
+pub mod plot;
+mod simulation;
+mod trial;
 
-/// A value with an optional standard error.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Estimate {
-    /// Best estimate.
-    pub value: f64,
-    /// One standard error, if known.
-    pub std_error: Option<f64>,
-}
+pub use batch::{BatchReport, BatchRow, batch_html};
+pub use comparison::{ComparisonReport, ComparisonRun, SourceKind, comparison_html};
+pub use controller::{
+    ControllerReport, ControllerRun, ControllerSweep, WaveMeasures, controller_html,
+};
+pub use markdown::{
+    Estimate, FitRow, TrialSummary, fit_table_markdown, thesis_reference, trial_markdown,
+};
+pub use simulation::{SimulationReport, simulation_html};
+pub use trial::{FittedCurve, TrialReport, trial_html};
 
-/// One row of the fit table.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FitRow {
-    /// Stable variant name.
-    pub variant: String,
-    /// `None` when converged, else the solver's reason.
-    pub failure: Option<String>,
-    /// `Q_strain` (None when held fixed).
-    pub q_strain: Option<Estimate>,
-    /// `Q_slip` (None when held fixed).
-    pub q_slip: Option<Estimate>,
-    /// Clipping plane (None when not fitted).
-    pub eps_floor: Option<Estimate>,
-    /// Position RMSE, m (None for velocity-only fits).
-    pub rmse_position_m: Option<f64>,
-    /// Velocity RMSE, m/s.
-    pub rmse_velocity_mps: f64,
-    /// R^2 of positions (None for velocity-only fits).
-    pub r2_position: Option<f64>,
-    /// R^2 of velocities.
-    pub r2_velocity: f64,
-    /// Model mean speed, m/s.
-    pub model_speed_mps: Option<f64>,
-    /// Solver iterations.
-    pub iterations: u64,
-}
-
-/// The thesis' reference values for a variant of the second prototype (ch. 10.2, Fig. 36).
-pub fn thesis_reference(variant: &str) -> &'static str {
-    match variant {
-        "both" => "Q_strain 0.54, Q_slip 0.30 (Fig. 36 left)",
-        "both_clip" => "Q_slip 0.09 with clipping (Fig. 36 right)",
-        "measured_strain" => "Q_slip 0.31 in simulation (Fig. 34)",
-        _ => "",
-    }
-}
-
-/// Everything the trial summary shows.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrialSummary {
-    /// Trial id.
-    pub trial_id: String,
-    /// Export path.
-    pub source: String,
-    /// `key: value` metadata lines (sidecar, dialect).
-    pub metadata: Vec<(String, String)>,
-    /// Warnings raised anywhere in the analysis.
-    pub warnings: Vec<String>,
-    /// Frames and duration.
-    pub n_frames: usize,
-    /// Duration, s.
-    pub duration_s: f64,
-    /// Markers head first.
-    pub markers: Vec<String>,
-    /// Mean speed, m/s.
-    pub mean_speed_mps: f64,
-    /// Body length, m.
-    pub body_length_m: f64,
-    /// Body lengths per minute.
-    pub body_lengths_per_min: f64,
-    /// Cycle frequency used, Hz, and how it was found.
-    pub cycle_frequency_hz: f64,
-    /// Text on the cycle estimate (spectrum vs sidecar).
-    pub cycle_note: String,
-    /// Cycle time, s.
-    pub cycle_time_s: f64,
-    /// Observed stride, m.
-    pub stride_length_m: f64,
-    /// Predicted stride, m.
-    pub predicted_stride_m: f64,
-    /// Efficiency (eq. 2-2).
-    pub efficiency: f64,
-    /// Mean phase lag between consecutive segments, deg, and the design value.
-    pub phase_lag_deg: (f64, f64),
-    /// Share of samples moving backwards.
-    pub slip_fraction: f64,
-    /// Rest-length note ("estimated ..." or "from sidecar").
-    pub rest_length_note: String,
-    /// Fit rows.
-    pub fits: Vec<FitRow>,
-}
-
-fn fmt_estimate(e: Option<Estimate>) -> String {
-    match e {
-        None => "-".into(),
-        Some(Estimate {
-            value,
-            std_error: Some(se),
-        }) => format!("{value:.4} ± {se:.4}"),
-        Some(Estimate {
-            value,
-            std_error: None,
-        }) => format!("{value:.4}"),
-    }
-}
-
-fn fmt_opt(v: Option<f64>, digits: usize, scale: f64) -> String {
-    v.map_or_else(|| "-".into(), |v| format!("{:.*}", digits, v * scale))
-}
-
-/// The fit table as Markdown: one row per variant; a variant that did not converge shows
-/// its reason instead of numbers.
-pub fn fit_table_markdown(rows: &[FitRow]) -> String {
-    let mut out = String::new();
-    out.push_str("| variant | status | Q_strain | Q_slip | eps_floor | RMSE x (mm) | RMSE v (mm/s) | R² x | R² v | model speed (m/min) | iterations | thesis |\n");
-    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    for r in rows {
-        if let Some(reason) = &r.failure {
-            let _ = writeln!(
-                out,
-                "| {} | not converged: {} | - | - | - | - | - | - | - | - | {} | {} |",
-                r.variant,
-                reason,
-                r.iterations,
-                thesis_reference(&r.variant)
-            );
-            continue;
-        }
-        let _ = writeln!(
-            out,
-            "| {} | converged | {} | {} | {} | {} | {:.2} | {} | {:.4} | {} | {} | {} |",
-            r.variant,
-            fmt_estimate(r.q_strain),
-            fmt_estimate(r.q_slip),
-            fmt_estimate(r.eps_floor),
-            fmt_opt(r.rmse_position_m, 3, 1e3),
-            r.rmse_velocity_mps * 1e3,
-            fmt_opt(r.r2_position, 5, 1.0),
-            r.r2_velocity,
-            fmt_opt(r.model_speed_mps, 3, 60.0),
-            r.iterations,
-            thesis_reference(&r.variant)
-        );
-    }
-    out
-}
-
-/// The trial summary (`summary.md`).
-pub fn trial_markdown(s: &TrialSummary) -> String {
-    let mut out = String::new();
-    let _ = writeln!(out, "# Trial `{}`\n", s.trial_id);
-    let _ = writeln!(out, "Source: `{}`  ", s.source);
-    let _ = writeln!(
-        out,
-        "{} frames over {:.2} s; {} markers head to tail: {}\n",
-        s.n_frames,
-        s.duration_s,
-        s.markers.len(),
-        s.markers.join(", ")
-    );
-    out.push_str("## Motion\n\n| measure | value | thesis (2nd prototype) |\n|---|---|---|\n");
-    let _ = writeln!(
-        out,
-        "| mean speed | {:.4} m/s = {:.3} m/min | 4 m/min measured, 4.3 m/min model (ch. 10.2) |",
-        s.mean_speed_mps,
-        s.mean_speed_mps * 60.0
-    );
-    let _ = writeln!(
-        out,
-        "| body length (head to tail marker) | {:.4} m | |",
-        s.body_length_m
-    );
-    let _ = writeln!(
-        out,
-        "| speed | {:.2} body lengths/min | |",
-        s.body_lengths_per_min
-    );
-    let _ = writeln!(
-        out,
-        "| cycle frequency | {:.4} Hz ({}) | 54 rpm = 0.9 Hz |",
-        s.cycle_frequency_hz, s.cycle_note
-    );
-    let _ = writeln!(out, "| cycle time | {:.4} s | |", s.cycle_time_s);
-    let _ = writeln!(
-        out,
-        "| stride length (eq. 2-1) | {:.4} m | |",
-        s.stride_length_m
-    );
-    let _ = writeln!(
-        out,
-        "| predicted stride (lossless model) | {:.4} m | |",
-        s.predicted_stride_m
-    );
-    let _ = writeln!(out, "| efficiency (eq. 2-2) | {:.3} | |", s.efficiency);
-    let _ = writeln!(
-        out,
-        "| phase lag between segments | {:.1}° (design {:.1}°) | |",
-        s.phase_lag_deg.0, s.phase_lag_deg.1
-    );
-    let _ = writeln!(
-        out,
-        "| samples moving backwards | {:.1} % | |",
-        s.slip_fraction * 100.0
-    );
-    let _ = writeln!(out, "| segment rest length | {} | |\n", s.rest_length_note);
-    out.push_str("## Fits (eq. 3-10)\n\n");
-    out.push_str(&fit_table_markdown(&s.fits));
-    out.push_str("\nStandard errors assume independent residuals (a lower bound for correlated tracking noise).\n\n");
-    out.push_str("## Metadata\n\n");
-    for (k, v) in &s.metadata {
-        let _ = writeln!(out, "- {k}: {v}");
-    }
-    out.push_str("\n## Warnings\n\n");
-    if s.warnings.is_empty() {
-        out.push_str("None.\n");
-    }
-    for w in &s.warnings {
-        let _ = writeln!(out, "- {w}");
-    }
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn failed_fit_shows_no_numbers() {
-        let row = FitRow {
-            variant: "both".into(),
-            failure: Some("Maximum number of iterations reached".into()),
-            q_strain: Some(Estimate {
-                value: 0.5,
-                std_error: None,
-            }),
-            q_slip: None,
-            eps_floor: None,
-            rmse_position_m: Some(0.001),
-            rmse_velocity_mps: 0.01,
-            r2_position: Some(0.9),
-            r2_velocity: 0.9,
-            model_speed_mps: Some(0.07),
-            iterations: 600,
-        };
-        let table = fit_table_markdown(&[row]);
-        assert!(table.contains("not converged"));
-        assert!(!table.contains("0.5000"));
-    }
+/// Why a report could not be rendered. Bad or degenerate data is never an error (the page
+/// shows a note); these are failures of the drawing backend or the templates.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A plot failed to draw.
+    #[error("plot `{plot}`: {message}")]
+    Plot {
+        /// `data-plot` name.
+        plot: String,
+        /// Backend message.
+        message: String,
+    },
+    /// A template failed to render.
+    #[error("template `{template}`: {message}")]
+    Template {
+        /// Template name.
+        template: String,
+        /// Engine message with the failing line.
+        message: String,
+    },
 }

@@ -1,0 +1,254 @@
+//! The batch report: one table of all trials sorted by id with min/median/max footers,
+//! the failures with their errors, distributions of Q_strain, Q_slip and speed, and
+//! relative links to each trial's report.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::ReportError;
+use crate::format::{num, relative_href};
+use crate::page::{self, Cell, Table};
+use crate::plot::{self, Figure};
+
+/// One trial of a batch; the fields of the pipeline's `batch::SummaryRow` plus the link.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BatchRow {
+    /// Trial key (output folder).
+    pub id: String,
+    /// Export path.
+    pub source: String,
+    /// `ok` or `failed`.
+    pub status: String,
+    /// Error of a failed trial.
+    pub error: Option<String>,
+    /// Frames.
+    pub frames: Option<u64>,
+    /// Duration, s.
+    pub duration_s: Option<f64>,
+    /// Mean speed, m/s.
+    pub speed_mps: Option<f64>,
+    /// Speed, body lengths per minute.
+    pub body_lengths_per_min: Option<f64>,
+    /// Efficiency (eq. 2-2).
+    pub efficiency: Option<f64>,
+    /// Per variant: `q_strain`, `q_strain_se`, `q_slip`, `q_slip_se`, `eps_floor`,
+    /// `eps_floor_se`, `rmse_position_m`, `rmse_velocity_mps` (None when not converged).
+    pub fits: BTreeMap<String, BTreeMap<String, Option<f64>>>,
+    /// Warnings joined by `; `.
+    pub warnings: String,
+    /// The trial's report relative to the batch report (`<id>/report.html`); only
+    /// relative paths become links.
+    pub report_href: Option<String>,
+}
+
+impl BatchRow {
+    fn failed(&self) -> bool {
+        self.status != "ok" || self.error.is_some()
+    }
+
+    fn fit(&self, variant: &str, field: &str) -> Option<f64> {
+        self.fits
+            .get(variant)
+            .and_then(|m| m.get(field))
+            .copied()
+            .flatten()
+            .filter(|v| v.is_finite())
+    }
+}
+
+/// Everything the batch report shows.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BatchReport {
+    /// Page title, e.g. the archive's name.
+    pub title: String,
+    /// One row per trial, any order (the report sorts by id).
+    pub rows: Vec<BatchRow>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct BatchPage {
+    title: String,
+    subtitle: String,
+    trials: Table,
+    failures: Table,
+    q_strain: Figure,
+    q_slip: Figure,
+    speed: Figure,
+}
+
+/// Variants in the order of the analysis; others follow alphabetically.
+const VARIANT_ORDER: [&str; 5] = ["slip", "strain", "both", "both_clip", "measured_strain"];
+
+/// A numeric column: header, value per row, decimals.
+type Column<'a> = (String, Box<dyn Fn(&BatchRow) -> Option<f64> + 'a>, usize);
+
+/// The batch report as a self-contained HTML page.
+pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
+    let mut rows: Vec<&BatchRow> = report.rows.iter().collect();
+    rows.sort_by(|a, b| a.id.cmp(&b.id));
+    let mut variants: Vec<String> = VARIANT_ORDER
+        .iter()
+        .filter(|v| rows.iter().any(|r| r.fits.contains_key(**v)))
+        .map(|v| (*v).to_string())
+        .collect();
+    let mut others: Vec<String> = rows
+        .iter()
+        .flat_map(|r| r.fits.keys())
+        .filter(|k| !VARIANT_ORDER.contains(&k.as_str()))
+        .cloned()
+        .collect();
+    others.sort();
+    others.dedup();
+    variants.extend(others);
+
+    let mut columns: Vec<Column<'_>> = vec![
+        (
+            "frames".into(),
+            Box::new(|r: &BatchRow| r.frames.map(|f| f as f64)),
+            0,
+        ),
+        (
+            "duration (s)".into(),
+            Box::new(|r: &BatchRow| r.duration_s),
+            2,
+        ),
+        (
+            "speed (m/min)".into(),
+            Box::new(|r: &BatchRow| r.speed_mps.map(|v| v * 60.0)),
+            3,
+        ),
+        (
+            "speed (body lengths/min)".into(),
+            Box::new(|r: &BatchRow| r.body_lengths_per_min),
+            2,
+        ),
+        (
+            "efficiency".into(),
+            Box::new(|r: &BatchRow| r.efficiency),
+            3,
+        ),
+    ];
+    for v in &variants {
+        for (field, header, scale, digits) in [
+            ("q_strain", "Q_strain", 1.0, 4),
+            ("q_slip", "Q_slip", 1.0, 4),
+            ("eps_floor", "eps_floor", 1.0, 4),
+            ("rmse_position_m", "RMSE x (mm)", 1e3, 3),
+        ] {
+            if rows.iter().any(|r| r.fit(v, field).is_some()) {
+                let v = v.clone();
+                columns.push((
+                    format!("{header} ({v})"),
+                    Box::new(move |r: &BatchRow| r.fit(&v, field).map(|x| x * scale)),
+                    digits,
+                ));
+            }
+        }
+    }
+    let mut headers: Vec<&str> = vec!["trial", "status"];
+    headers.extend(columns.iter().map(|c| c.0.as_str()));
+    headers.push("warnings");
+    let mut trials = Table::new("trials", &headers, "No trials.");
+    for r in &rows {
+        let mut cells = vec![
+            Cell {
+                href: r.report_href.as_deref().and_then(relative_href),
+                ..Cell::text(r.id.clone())
+            },
+            Cell::text(if r.failed() { "failed" } else { "ok" }),
+        ];
+        cells.extend(
+            columns
+                .iter()
+                .map(|(_, f, d)| Cell::num(f(r).map_or("-".into(), |v| num(v, *d)))),
+        );
+        cells.push(Cell::text(r.warnings.clone()));
+        trials.rows.push(cells);
+    }
+    if !rows.is_empty() {
+        for (label, pick) in [("min", 0usize), ("median", 1), ("max", 2)] {
+            let mut cells = vec![Cell::text(label), Cell::text("")];
+            for (_, f, d) in &columns {
+                let values: Vec<f64> = rows.iter().filter_map(|r| f(r)).collect();
+                let v = match pick {
+                    0 => plot::finite_range(values.iter().copied()).map(|r| r.0),
+                    1 => plot::median(&values),
+                    _ => plot::finite_range(values.iter().copied()).map(|r| r.1),
+                };
+                cells.push(Cell::num(v.map_or("-".into(), |v| num(v, *d))));
+            }
+            cells.push(Cell::text(""));
+            trials.foot.push(cells);
+        }
+    }
+    let mut failures = Table::new("failures", &["trial", "source", "error"], "No failures.");
+    for r in rows.iter().filter(|r| r.failed()) {
+        failures.rows.push(vec![
+            Cell::text(r.id.clone()),
+            Cell::text(r.source.clone()),
+            Cell::text(
+                r.error
+                    .clone()
+                    .unwrap_or_else(|| format!("status `{}`", r.status)),
+            ),
+        ]);
+    }
+    let groups = |field: &str| -> Vec<(String, Vec<f64>)> {
+        variants
+            .iter()
+            .map(|v| {
+                (
+                    v.clone(),
+                    rows.iter()
+                        .filter_map(|r| r.fit(v, field))
+                        .collect::<Vec<_>>(),
+                )
+            })
+            .filter(|(_, vals)| !vals.is_empty())
+            .collect()
+    };
+    let q_strain = plot::strip_plot(
+        "q-strain-distribution",
+        "Q_strain per trial (dots) and its median (bar), one row per fitted variant.",
+        "Q_strain (-)",
+        &groups("q_strain"),
+    )?;
+    let q_slip = plot::strip_plot(
+        "q-slip-distribution",
+        "Q_slip per trial (dots) and its median (bar), one row per fitted variant.",
+        "Q_slip (-)",
+        &groups("q_slip"),
+    )?;
+    let speeds: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.speed_mps)
+        .map(|v| v * 60.0)
+        .collect();
+    let speed = plot::histogram(
+        "speed-distribution",
+        "Mean speed of the trials.",
+        "mean speed (m/min)",
+        &speeds,
+    )?;
+    let n_failed = rows.iter().filter(|r| r.failed()).count();
+    let page = BatchPage {
+        title: if report.title.is_empty() {
+            "Batch".into()
+        } else {
+            format!("Batch {}", report.title)
+        },
+        subtitle: format!(
+            "{} trials, {} ok, {} failed.",
+            rows.len(),
+            rows.len() - n_failed,
+            n_failed
+        ),
+        trials,
+        failures,
+        q_strain,
+        q_slip,
+        speed,
+    };
+    page::render("batch.html", &page)
+}
