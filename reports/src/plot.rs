@@ -202,16 +202,16 @@ pub struct Axes<'a> {
     pub y: &'a str,
 }
 
-/// Lines over a common x axis. Non-finite samples leave gaps; a lone finite sample is
-/// drawn as a dot.
-pub fn line_plot(
-    name: &str,
-    caption: &str,
-    axes: Axes<'_>,
-    lines: &[Line<'_>],
-) -> Result<Figure, ReportError> {
+/// Lines cut into finite, decimated pieces, with their joint ranges.
+struct Prepared<'l, 'a> {
+    drawn: Vec<(&'l Line<'a>, Vec<Vec<(f64, f64)>>)>,
+    notes: Vec<String>,
+    ranges: Option<((f64, f64), (f64, f64))>,
+}
+
+fn prepare<'l, 'a>(lines: &'l [Line<'a>]) -> Prepared<'l, 'a> {
     let mut notes = Vec::new();
-    let mut drawn: Vec<(&Line<'_>, Vec<Vec<(f64, f64)>>)> = Vec::new();
+    let mut drawn = Vec::new();
     for line in lines {
         if line.x.len() != line.y.len() {
             notes.push(format!(
@@ -232,76 +232,175 @@ pub fn line_plot(
         }
         drawn.push((line, pieces));
     }
-    let all = || drawn.iter().flat_map(|(_, p)| p.iter().flatten());
-    let (Some(xr), Some(yr)) = (
+    let all = || {
+        drawn
+            .iter()
+            .flat_map(|(_, p): &(&Line<'_>, Vec<Vec<(f64, f64)>>)| p.iter().flatten())
+    };
+    let ranges = match (
         finite_range(all().map(|p| p.0)),
         finite_range(all().map(|p| p.1)),
-    ) else {
-        let mut note = "No finite data to plot.".to_string();
-        for n in &notes {
-            note.push(' ');
-            note.push_str(n);
-            note.push('.');
-        }
-        return Ok(Figure::note(name, caption, note));
+    ) {
+        (Some(x), Some(y)) => Some((x, y)),
+        _ => None,
     };
-    let (x0, x1) = padded(xr, 0.0);
+    Prepared {
+        drawn,
+        notes,
+        ranges,
+    }
+}
+
+fn no_data_note(notes: &[String]) -> String {
+    let mut note = "No finite data to plot.".to_string();
+    for n in notes {
+        note.push(' ');
+        note.push_str(n);
+        note.push('.');
+    }
+    note
+}
+
+fn draw_lines(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    name: &str,
+    axes: Axes<'_>,
+    p: &Prepared<'_, '_>,
+    x_range: (f64, f64),
+) -> Result<(), ReportError> {
+    let Some((_, yr)) = p.ranges else {
+        return Ok(());
+    };
+    let err = plot_err(name);
+    let (x0, x1) = padded(x_range, 0.0);
     let (y0, y1) = padded(yr, 0.05);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(78)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(RGBColor(0xee, 0xee, 0xee))
+        .bold_line_style(RGBColor(0xdd, 0xdd, 0xdd))
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .x_desc(axes.x)
+        .y_desc(axes.y)
+        .draw()
+        .map_err(&err)?;
+    for (line, pieces) in &p.drawn {
+        let style = ShapeStyle::from(line.colour).stroke_width(line.width);
+        for piece in pieces {
+            if piece.len() == 1 {
+                chart
+                    .draw_series(std::iter::once(Circle::new(piece[0], 3, style.filled())))
+                    .map_err(&err)?;
+            } else if line.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(piece.iter().copied(), 7, 4, style))
+                    .map_err(&err)?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(piece.iter().copied(), style))
+                    .map_err(&err)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn legend(drawn: &[(&Line<'_>, Vec<Vec<(f64, f64)>>)]) -> Vec<LegendEntry> {
+    let mut out: Vec<LegendEntry> = Vec::new();
+    for (l, _) in drawn {
+        if !out.iter().any(|e| e.label == l.label) {
+            out.push(LegendEntry {
+                label: l.label.clone(),
+                colour: colour::hex(l.colour),
+                dashed: l.dashed,
+            });
+        }
+    }
+    out
+}
+
+/// Lines over a common x axis. Non-finite samples leave gaps; a lone finite sample is
+/// drawn as a dot.
+pub fn line_plot(
+    name: &str,
+    caption: &str,
+    axes: Axes<'_>,
+    lines: &[Line<'_>],
+) -> Result<Figure, ReportError> {
+    let p = prepare(lines);
+    let Some((xr, _)) = p.ranges else {
+        return Ok(Figure::note(name, caption, no_data_note(&p.notes)));
+    };
     let err = plot_err(name);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(&err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(78)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .light_line_style(RGBColor(0xee, 0xee, 0xee))
-            .bold_line_style(RGBColor(0xdd, 0xdd, 0xdd))
-            .label_style((FONT, 13))
-            .axis_desc_style((FONT, 14))
-            .x_desc(axes.x)
-            .y_desc(axes.y)
-            .draw()
-            .map_err(&err)?;
-        for (line, pieces) in &drawn {
-            let style = ShapeStyle::from(line.colour).stroke_width(line.width);
-            for piece in pieces {
-                if piece.len() == 1 {
-                    chart
-                        .draw_series(std::iter::once(Circle::new(piece[0], 3, style.filled())))
-                        .map_err(&err)?;
-                } else if line.dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(piece.iter().copied(), 7, 4, style))
-                        .map_err(&err)?;
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(piece.iter().copied(), style))
-                        .map_err(&err)?;
-                }
-            }
-        }
+        draw_lines(&root, name, axes, &p, xr)?;
         root.present().map_err(&err)?;
     }
     Ok(Figure {
         name: name.into(),
         caption: caption.into(),
         svg: Some(svg),
-        note: (!notes.is_empty()).then(|| notes.join("; ")),
-        legend: drawn
+        note: (!p.notes.is_empty()).then(|| p.notes.join("; ")),
+        legend: if p.drawn.len() > 1 {
+            legend(&p.drawn)
+        } else {
+            Vec::new()
+        },
+    })
+}
+
+/// Panels stacked over one shared x range (as the position-over-velocity columns of
+/// Fig. 32, 33 and 36); a panel without finite data is left out.
+pub fn line_panels(
+    name: &str,
+    caption: &str,
+    panels: &[(Axes<'_>, Vec<Line<'_>>)],
+) -> Result<Figure, ReportError> {
+    let prepared: Vec<(Axes<'_>, Prepared<'_, '_>)> =
+        panels.iter().map(|(a, l)| (*a, prepare(l))).collect();
+    let notes: Vec<String> = prepared.iter().flat_map(|p| p.1.notes.clone()).collect();
+    let shown: Vec<&(Axes<'_>, Prepared<'_, '_>)> =
+        prepared.iter().filter(|p| p.1.ranges.is_some()).collect();
+    let Some(xr) = finite_range(
+        shown
             .iter()
-            .filter(|_| drawn.len() > 1)
-            .map(|(l, _)| LegendEntry {
-                label: l.label.clone(),
-                colour: colour::hex(l.colour),
-                dashed: l.dashed,
-            })
-            .collect(),
+            .filter_map(|p| p.1.ranges)
+            .flat_map(|(x, _)| [x.0, x.1]),
+    ) else {
+        return Ok(Figure::note(name, caption, no_data_note(&notes)));
+    };
+    let err = plot_err(name);
+    let panel_height = 280;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, panel_height * shown.len() as u32))
+            .into_drawing_area();
+        root.fill(&WHITE).map_err(&err)?;
+        let areas = root.split_evenly((shown.len(), 1));
+        for (area, (axes, p)) in areas.iter().zip(&shown) {
+            draw_lines(area, name, *axes, p, xr)?;
+        }
+        root.present().map_err(&err)?;
+    }
+    let drawn: Vec<(&Line<'_>, Vec<Vec<(f64, f64)>>)> = shown
+        .iter()
+        .flat_map(|p| p.1.drawn.iter().map(|(l, _)| (*l, Vec::new())))
+        .collect();
+    Ok(Figure {
+        name: name.into(),
+        caption: caption.into(),
+        svg: Some(svg),
+        note: (!notes.is_empty()).then(|| notes.join("; ")),
+        legend: legend(&drawn),
     })
 }
 
@@ -411,7 +510,7 @@ pub struct Heatmap<'a> {
     pub x_desc: &'a str,
     /// y axis.
     pub y: HeatY,
-    /// Colours; `None` picks a viridis scale over the data.
+    /// Colours (see [`Scale::auto`]).
     pub scale: Scale,
     /// Height, px.
     pub height: u32,

@@ -58,6 +58,7 @@ pub(crate) struct TrialPage {
     pub contact_kymograph: Figure,
     pub head_position: Figure,
     pub head_velocity: Figure,
+    pub variant_fits: Vec<Figure>,
     pub measured_strain: Figure,
     pub fits: Table,
     pub fit_note: String,
@@ -78,6 +79,19 @@ pub(crate) fn ordered_colour(i: usize, n: usize) -> plotters::style::RGBColor {
     } else {
         0.0
     })
+}
+
+/// A `data-plot` name from a variant name: lowercase ASCII letters, digits, `-` and `_`.
+pub(crate) fn plot_name(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect()
 }
 
 /// Time span of the kymograph columns: column j covers one frame interval around `t_j`.
@@ -212,6 +226,44 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
             );
         }
     }
+    let variant_fits = r
+        .fitted
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let c = colour::category(k);
+            let model = format!("model `{}`", f.variant);
+            plot::line_panels(
+                &format!("fit-{}", plot_name(&f.variant)),
+                &format!(
+                    "Variant `{}`: head position (top) and velocity (bottom), measured (dashed black) against the model.",
+                    f.variant
+                ),
+                &[
+                    (
+                        Axes {
+                            x: "time (s)",
+                            y: "head x (m)",
+                        },
+                        vec![
+                            Line::measured("measured head", t, head_x),
+                            Line::new(model.clone(), t, &f.head_x_m, c),
+                        ],
+                    ),
+                    (
+                        Axes {
+                            x: "time (s)",
+                            y: "head velocity (m/s)",
+                        },
+                        vec![
+                            Line::measured("measured head", t, &r.head_velocity_mps),
+                            Line::new(model.clone(), t, &f.head_velocity_mps, c),
+                        ],
+                    ),
+                ],
+            )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let measured_strain = match &r.measured_strain_velocity_mps {
         Some(pred) => plot::line_plot(
             "measured-strain-velocity",
@@ -249,6 +301,7 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         contact_kymograph,
         head_position,
         head_velocity,
+        variant_fits,
         measured_strain,
         fits: fit_table(&s.fits),
         fit_note: "Standard errors assume independent residuals (a lower bound for correlated tracking noise). The clipping plane eps_floor is the strain floor of ch. 10.2.".into(),

@@ -83,7 +83,8 @@ fn empty_trial() {
     r.summary.markers.clear();
     let html = trial_html(&r).expect("render");
     assert_valid(&html);
-    assert_eq!(empty_figures(&html).len(), 6);
+    // Six plots plus one per-variant panel figure for each of the three variants.
+    assert_eq!(empty_figures(&html).len(), 9);
 }
 
 // Guards mismatched lengths (a marker shorter than the time axis) and ragged strain rows.

@@ -206,3 +206,19 @@ fn controller_kymograph_colours() {
         assert!(fig.contains("WieLeft"), "{name} axis");
     }
 }
+
+// Guards the per-variant panels (Fig. 32, 33, 36): position over velocity, each with the
+// measured line and the variant's model in its colour.
+#[test]
+fn variant_panels_hold_position_and_velocity() {
+    let html = trial_html(&common::trial("run-07", 600, 6)).expect("render");
+    let fig = figure(&html, "fit-both_clip").expect("figure");
+    assert!(fig.contains("head x (m)") && fig.contains("head velocity (m/s)"));
+    assert_eq!(
+        polylines_with(fig, "#009E73"),
+        2,
+        "model line in both panels"
+    );
+    assert!(polylines_with(fig, "#000000") > 20, "dashed measured lines");
+    assert_eq!(count(fig, "<svg"), 1);
+}
