@@ -34,6 +34,12 @@ pub const MAX_HEATMAP_CELLS: usize = 40_000;
 pub const COLOUR_LEVELS: usize = 32;
 const COLOUR_BAR_WIDTH: u32 = 130;
 const FONT: &str = "sans-serif";
+/// Dashed lines are drawn with this opacity as a marker and turned into one
+/// `stroke-dasharray` polyline afterwards: plotters' own dashed series writes one
+/// `<polyline>` per dash, which for a 6000-sample trial costs about 100 kB per line.
+const DASH_ALPHA: f64 = 0.999;
+const DASH_MARK: &str = "opacity=\"0.999\"";
+const DASH_STYLE: &str = "opacity=\"1\" stroke-dasharray=\"7 4\"";
 
 /// One entry of a plot's HTML legend.
 #[derive(Debug, Clone, Serialize)]
@@ -290,16 +296,23 @@ fn draw_lines(
         .y_desc(axes.y)
         .draw()
         .map_err(&err)?;
-    for (line, pieces) in &p.drawn {
-        let style = ShapeStyle::from(line.colour).stroke_width(line.width);
+    // Solid lines first, so the dashed measured data stays visible on top.
+    let order = p
+        .drawn
+        .iter()
+        .filter(|(l, _)| !l.dashed)
+        .chain(p.drawn.iter().filter(|(l, _)| l.dashed));
+    for (line, pieces) in order {
+        let colour = if line.dashed {
+            line.colour.mix(DASH_ALPHA)
+        } else {
+            line.colour.to_rgba()
+        };
+        let style = ShapeStyle::from(colour).stroke_width(line.width);
         for piece in pieces {
             if piece.len() == 1 {
                 chart
                     .draw_series(std::iter::once(Circle::new(piece[0], 3, style.filled())))
-                    .map_err(&err)?;
-            } else if line.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(piece.iter().copied(), 7, 4, style))
                     .map_err(&err)?;
             } else {
                 chart
@@ -345,6 +358,7 @@ pub fn line_plot(
         draw_lines(&root, name, axes, &p, xr)?;
         root.present().map_err(&err)?;
     }
+    let svg = svg.replace(DASH_MARK, DASH_STYLE);
     Ok(Figure {
         name: name.into(),
         caption: caption.into(),
@@ -391,6 +405,7 @@ pub fn line_panels(
         }
         root.present().map_err(&err)?;
     }
+    let svg = svg.replace(DASH_MARK, DASH_STYLE);
     let drawn: Vec<(&Line<'_>, Vec<Vec<(f64, f64)>>)> = shown
         .iter()
         .flat_map(|p| p.1.drawn.iter().map(|(l, _)| (*l, Vec::new())))

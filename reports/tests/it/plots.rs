@@ -25,14 +25,14 @@ fn cell_path<'a>(svg: &'a str, colour: &str) -> Option<&'a str> {
     Some(&svg[start..end])
 }
 
-// Guards the head plots: the measured line (black, dashed = many pieces) and one line per
+// Guards the head plots: the measured line (one dashed polyline) and one line per
 // fitted variant in the Okabe-Ito order.
 #[test]
 fn head_velocity_draws_measured_and_every_variant() {
     let html = trial_html(&common::trial("run-07", 1200, 12)).expect("render");
     let fig = figure(&html, "head-velocity").expect("figure");
     assert!(fig.contains("<svg"));
-    assert!(polylines_with(fig, "#000000") > 10, "dashed measured line");
+    assert_eq!(count(fig, "stroke-dasharray"), 1, "measured line dashed");
     for c in ["#0072B2", "#D55E00", "#009E73"] {
         assert_eq!(polylines_with(fig, c), 1, "variant line {c}");
     }
@@ -219,6 +219,6 @@ fn variant_panels_hold_position_and_velocity() {
         2,
         "model line in both panels"
     );
-    assert!(polylines_with(fig, "#000000") > 20, "dashed measured lines");
+    assert_eq!(count(fig, "stroke-dasharray"), 2, "both dashed");
     assert_eq!(count(fig, "<svg"), 1);
 }
