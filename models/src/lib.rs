@@ -5,6 +5,7 @@
 
 pub mod analytic;
 pub mod cam;
+pub mod controller;
 pub mod error;
 pub mod fit;
 pub mod geometry;

@@ -1,0 +1,44 @@
+//! Benchmark of issue 4's speed targets:
+//! - one 1800-step controller run (closed loop, noise on): target < 20 ms median;
+//! - a 32 x 32 WieLeft x WieRight sweep of 1800-step runs on all cores: target < 30 s on
+//!   2 cores (`BENCH_SWEEP_N=8` shrinks the grid to 8 x 8; `BENCH_SWEEP_N=0` skips it).
+//!
+//! Run: `cargo bench -p peristalsis-models --profile dev --bench controller` (the dev
+//! profile builds the models crate at opt-level 3, see the workspace Cargo.toml).
+
+use std::time::{Duration, Instant};
+
+use peristalsis_models::controller::{ControllerParams, Noise, RunOptions, run};
+
+fn median(mut v: Vec<Duration>) -> Duration {
+    v.sort();
+    v[v.len() / 2]
+}
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+fn main() {
+    let runs = env_usize("BENCH_RUNS", 21);
+    let params = ControllerParams::closed_loop();
+    let opts = RunOptions {
+        steps: 1800,
+        noise: Noise::Seeded(7),
+    };
+    let mut times = Vec::with_capacity(runs);
+    let mut check = 0.0;
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        let r = run(&params, &opts).expect("run");
+        times.push(t0.elapsed());
+        check += r.row_sum(peristalsis_models::controller::StateArray::Lml, 1799);
+    }
+    println!(
+        "controller run, 1800 steps, 150 elements: median {:.2} ms over {runs} runs (target < 20 ms) [check {check:.3}]",
+        median(times).as_secs_f64() * 1e3
+    );
+}

@@ -1,0 +1,481 @@
+//! The time loop of the appendix: Euler steps of the six population arrays (eq. 8-2, 8-3)
+//! and the quasi-static posture (eq. 8-4 to 8-6), recorded at every step.
+//!
+//! One step at time `t` (the appendix's loop variable, `t = 1, 1 + dt, ...`):
+//! 1. `WieLeft`, `WieRight` from the schedule; `LMLNormalized = LML - LMLOffset`;
+//! 2. all six derivatives from the current state (the printed equations, time constants
+//!    as printed: `ELong`, `ILeft`, `IRight`, `IHoop*` divided by `ti` and `tau`, `EHoop`
+//!    by `te`);
+//! 3. soft end: `ELong`, `EHoop`, `HML`, `LML` times `BoundaryCondLR`;
+//! 4. Euler update `X + X' dt (+ sqrt(dt) N ne|ni)`; clip to `[MinOutput, MaxOutput]`
+//!    (`HML`, `LML` to `[0, MaxOutput]`);
+//! 5. posture: elements 2..n-1 `LML(i) = max(KinLookup(jj, kk), 0.49)` where the tube
+//!    schedule applies (everywhere by default), plain `KinLookup` elsewhere; then
+//!    `LML = conv(LML, Ehat, 'same')`, `HML = 2 sqrt(0.5^2 - (LML/2)^2) MechBoundaryCond`.
+
+use super::ControllerError;
+use super::kernels::{Conv, boundary_lr, long_flat_offset_hat, mech_boundary, sigmoid};
+use super::lookup::KinLookup;
+use super::noise::{NOISE_ROWS, NormalRng};
+use super::params::ControllerParams;
+use super::schedule::ResolvedBlend;
+
+/// The recorded arrays, with the appendix's names (`MovieStorage` slots 1-6, 8, 10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum StateArray {
+    /// `ELong`: excitatory populations driving the lengthwise muscles (green in Fig. 38).
+    ELong,
+    /// `EHoop` (`E_circ` in the text): excitatory populations driving the hoop muscles
+    /// (blue).
+    EHoop,
+    /// `IRight`: inhibitory layer of `ELong` acting through `IhatRight`.
+    IRight,
+    /// `ILeft`: inhibitory layer of `ELong` acting through `IhatLeft`.
+    ILeft,
+    /// `IHoopRight`: inhibitory layer of `EHoop` acting through `IhatRight`.
+    IHoopRight,
+    /// `IHoopLeft`: inhibitory layer of `EHoop` acting through `IhatLeft`.
+    IHoopLeft,
+    /// `LML`: lengthwise muscle length, the element length (rest 0.5).
+    Lml,
+    /// `HML`: hoop muscle length, the element height (diameter).
+    Hml,
+}
+
+impl StateArray {
+    /// All arrays, in storage order.
+    pub const ALL: [StateArray; 8] = [
+        StateArray::ELong,
+        StateArray::EHoop,
+        StateArray::IRight,
+        StateArray::ILeft,
+        StateArray::IHoopRight,
+        StateArray::IHoopLeft,
+        StateArray::Lml,
+        StateArray::Hml,
+    ];
+
+    /// The appendix's variable name (`ELong`, ..., `LML`, `HML`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StateArray::ELong => "ELong",
+            StateArray::EHoop => "EHoop",
+            StateArray::IRight => "IRight",
+            StateArray::ILeft => "ILeft",
+            StateArray::IHoopRight => "IHoopRight",
+            StateArray::IHoopLeft => "IHoopLeft",
+            StateArray::Lml => "LML",
+            StateArray::Hml => "HML",
+        }
+    }
+
+    /// Parses a [`StateArray::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == s)
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// Where the Euler noise comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Noise<'a> {
+    /// `Noise = 0`: the noise-free branch.
+    Off,
+    /// [`super::noise::NormalRng`] seeded with this value.
+    Seeded(u64),
+    /// `steps x 6 x worm_length` standard normals (layout in [`super::noise`]).
+    External(&'a [f64]),
+}
+
+/// What to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions<'a> {
+    /// Number of steps (`RunTime / dt`; the appendix runs 1800).
+    pub steps: usize,
+    /// Noise source.
+    pub noise: Noise<'a>,
+}
+
+impl Default for RunOptions<'_> {
+    fn default() -> Self {
+        RunOptions {
+            steps: 1800,
+            noise: Noise::Seeded(0),
+        }
+    }
+}
+
+/// A recorded run: every array after every step, flat `steps x n` row-major (row `s` holds
+/// the state after step `s + 1` of the appendix, element 1 first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerRun {
+    /// The parameters of the run.
+    pub params: ControllerParams,
+    /// Steps recorded.
+    pub steps: usize,
+    /// Elements per row (`worm_length`).
+    pub n_elements: usize,
+    /// The loop variable `t` of each step (`1 + s dt`).
+    pub time: Vec<f64>,
+    /// `WieLeft` used at each step.
+    pub wie_left: Vec<f64>,
+    /// `WieRight` used at each step.
+    pub wie_right: Vec<f64>,
+    data: [Vec<f64>; 8],
+}
+
+impl ControllerRun {
+    /// The whole array, `steps x n_elements` row-major.
+    pub fn array(&self, a: StateArray) -> &[f64] {
+        &self.data[a.index()]
+    }
+
+    /// The array after step `s + 1` (0-based row `s`).
+    pub fn row(&self, a: StateArray, s: usize) -> &[f64] {
+        let n = self.n_elements;
+        &self.data[a.index()][s * n..(s + 1) * n]
+    }
+
+    /// Sum over the elements after step `s + 1` (the checkpoints).
+    pub fn row_sum(&self, a: StateArray, s: usize) -> f64 {
+        self.row(a, s).iter().sum()
+    }
+
+    /// `value[step][element]` accessor.
+    pub fn get(&self, a: StateArray, s: usize, e: usize) -> f64 {
+        self.data[a.index()][s * self.n_elements + e]
+    }
+}
+
+/// Runs the controller: validates `params`, builds kernels and the look-up table, and
+/// records every step.
+pub fn run(params: &ControllerParams, opts: &RunOptions) -> Result<ControllerRun, ControllerError> {
+    let mut engine = Engine::new(params)?;
+    let n = params.worm_length;
+    let steps = opts.steps;
+    let mut rec = ControllerRun {
+        params: params.clone(),
+        steps,
+        n_elements: n,
+        time: Vec::with_capacity(steps),
+        wie_left: Vec::with_capacity(steps),
+        wie_right: Vec::with_capacity(steps),
+        data: std::array::from_fn(|_| Vec::with_capacity(steps * n)),
+    };
+    engine.run(opts, |e, t, (wl, wr)| {
+        rec.time.push(t);
+        rec.wie_left.push(wl);
+        rec.wie_right.push(wr);
+        for a in StateArray::ALL {
+            rec.data[a.index()].extend_from_slice(e.state(a));
+        }
+    })?;
+    Ok(rec)
+}
+
+/// Working state of a run. The six population arrays live in zero-padded buffers so that
+/// every convolution reads them in place.
+#[derive(Debug, Clone)]
+pub(crate) struct Engine {
+    p: ControllerParams,
+    n: usize,
+    r: usize,
+    ehat: Conv,
+    ehat_large: Conv,
+    ihat_left: Conv,
+    ihat_right: Conv,
+    ihat_center: Conv,
+    blr: Vec<f64>,
+    mech: Vec<f64>,
+    lookup: KinLookup,
+    blend: ResolvedBlend,
+    /// Padded population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
+    pop: [Vec<f64>; 6],
+    lml: Vec<f64>,
+    hml: Vec<f64>,
+    /// Padded scratch inputs: LMLNormalized, its negative part, its positive part,
+    /// (IHoopRight + IHoopLeft)/2, (IRight + ILeft)/2, posture LML.
+    pad: [Vec<f64>; 6],
+    /// Convolution outputs.
+    c: [Vec<f64>; 15],
+    deriv: [Vec<f64>; 6],
+    noise: Vec<f64>,
+}
+
+const EL: usize = 0;
+const EH: usize = 1;
+const IR: usize = 2;
+const IL: usize = 3;
+const IHR: usize = 4;
+const IHL: usize = 5;
+
+/// Engine population slot of each noise row (the appendix's `NoiseVector(:, k)` order:
+/// ELong, IRight, ILeft, EHoop, IHoopRight, IHoopLeft).
+const NOISE_SLOT: [usize; NOISE_ROWS] = [EL, IR, IL, EH, IHR, IHL];
+
+impl Engine {
+    pub(crate) fn new(p: &ControllerParams) -> Result<Self, ControllerError> {
+        p.validate()?;
+        let n = p.worm_length;
+        let r = p.excitatory_radius;
+        let hat = |spread, shift| Conv::new(&long_flat_offset_hat(spread, r, shift));
+        let padded = |v: f64| {
+            let mut b = vec![0.0; n + 2 * r];
+            b[r..r + n].fill(v);
+            b
+        };
+        Ok(Engine {
+            ehat: hat(p.espread, 0.0),
+            ehat_large: hat(p.espread_large, 0.0),
+            ihat_left: hat(p.ispread, p.offset_left),
+            ihat_right: hat(p.ispread, p.offset_right),
+            ihat_center: hat(p.ispread, p.offset_center),
+            blr: boundary_lr(n, p.lr_spread),
+            mech: mech_boundary(n, p.circumcision),
+            lookup: KinLookup::new(p.kin_res, p.spring_constant, p.rest_length)?,
+            blend: p.blend.resolve(p),
+            pop: [
+                padded(p.init_e),
+                padded(p.init_e),
+                padded(p.init_i),
+                padded(p.init_i),
+                padded(p.init_i),
+                padded(p.init_i),
+            ],
+            lml: vec![p.init_lml; n],
+            hml: vec![p.init_hml; n],
+            pad: std::array::from_fn(|_| padded(0.0)),
+            c: std::array::from_fn(|_| vec![0.0; n]),
+            deriv: std::array::from_fn(|_| vec![0.0; n]),
+            noise: vec![0.0; NOISE_ROWS * n],
+            p: p.clone(),
+            n,
+            r,
+        })
+    }
+
+    /// The current value of an array.
+    pub(crate) fn state(&self, a: StateArray) -> &[f64] {
+        let (n, r) = (self.n, self.r);
+        match a {
+            StateArray::Lml => &self.lml,
+            StateArray::Hml => &self.hml,
+            _ => &self.pop[a.index()][r..r + n],
+        }
+    }
+
+    /// Runs `opts.steps` steps, calling `after(engine, t, (WieLeft, WieRight))` after each.
+    pub(crate) fn run(
+        &mut self,
+        opts: &RunOptions,
+        mut after: impl FnMut(&Engine, f64, (f64, f64)),
+    ) -> Result<(), ControllerError> {
+        let n = self.n;
+        let per_step = NOISE_ROWS * n;
+        let mut rng = None;
+        match opts.noise {
+            Noise::Off => {}
+            Noise::Seeded(seed) => rng = Some(NormalRng::new(seed)),
+            Noise::External(data) => {
+                let needed = opts.steps * per_step;
+                if data.len() < needed {
+                    return Err(ControllerError::NoiseTooShort {
+                        got: data.len(),
+                        needed,
+                        steps: opts.steps,
+                        n,
+                    });
+                }
+            }
+        }
+        for s in 0..opts.steps {
+            let t = 1.0 + s as f64 * self.p.dt;
+            let wie = self
+                .p
+                .wie_schedule
+                .at(t, (self.p.wie_left, self.p.wie_right));
+            let noisy = match (&opts.noise, rng.as_mut()) {
+                (Noise::External(data), _) => {
+                    self.noise
+                        .copy_from_slice(&data[s * per_step..(s + 1) * per_step]);
+                    true
+                }
+                (_, Some(g)) => {
+                    g.fill(&mut self.noise);
+                    true
+                }
+                _ => false,
+            };
+            self.step(t, wie, noisy);
+            after(self, t, wie);
+        }
+        Ok(())
+    }
+
+    /// One appendix step at time `t`.
+    fn step(&mut self, t: f64, (wl, wr): (f64, f64), noisy: bool) {
+        let n = self.n;
+        let r = self.r;
+        let p = &self.p;
+
+        // LMLNormalized and the derived convolution inputs.
+        {
+            let [ln, lneg, lpos, ih_avg, i_avg, _] = &mut self.pad;
+            for i in 0..n {
+                let v = self.lml[i] - p.lml_offset;
+                ln[r + i] = v;
+                lneg[r + i] = v.min(0.0);
+                lpos[r + i] = v.max(0.0);
+                ih_avg[r + i] = (self.pop[IHR][r + i] + self.pop[IHL][r + i]) / 2.0;
+                i_avg[r + i] = (self.pop[IR][r + i] + self.pop[IL][r + i]) / 2.0;
+            }
+        }
+        let [
+            c_el,
+            c_eh,
+            c_ln,
+            c_lneg,
+            c_lpos,
+            c_ihavg,
+            c_iavg,
+            c_il_l,
+            c_ir_r,
+            c_ihl_l,
+            c_ihr_r,
+            c_ir_c,
+            c_il_c,
+            c_ihr_c,
+            c_ihl_c,
+        ] = &mut self.c;
+        self.ehat.apply(&self.pop[EL], c_el);
+        self.ehat.apply(&self.pop[EH], c_eh);
+        self.ehat.apply(&self.pad[0], c_ln);
+        self.ehat.apply(&self.pad[1], c_lneg);
+        self.ehat.apply(&self.pad[2], c_lpos);
+        self.ehat_large.apply(&self.pad[3], c_ihavg);
+        self.ehat_large.apply(&self.pad[4], c_iavg);
+        self.ihat_left.apply(&self.pop[IL], c_il_l);
+        self.ihat_right.apply(&self.pop[IR], c_ir_r);
+        self.ihat_left.apply(&self.pop[IHL], c_ihl_l);
+        self.ihat_right.apply(&self.pop[IHR], c_ihr_r);
+        self.ihat_center.apply(&self.pop[IR], c_ir_c);
+        self.ihat_center.apply(&self.pop[IL], c_il_c);
+        self.ihat_center.apply(&self.pop[IHR], c_ihr_c);
+        self.ihat_center.apply(&self.pop[IHL], c_ihl_c);
+
+        let (g, sense) = self.blend.at(t);
+        let (alpha, cpg, ss) = (p.alpha, p.cpg_strength, p.sense_strength);
+        // Sigmoid arguments first (a loop LLVM vectorises), then the exponentials, then the
+        // derivatives: keeps the scalar libm calls out of the arithmetic.
+        let [a_el, a_eh, a_ir, a_il, a_ihr, a_ihl] = &mut self.deriv;
+        for i in 0..n {
+            let gi = g[i];
+            let sg = ss * sense[i];
+            let net = cpg
+                * (p.wee_long * gi * c_el[i]
+                    - p.wie_cross * c_ihavg[i]
+                    - wl * c_il_l[i]
+                    - wr * c_ir_r[i]);
+            let sens = sg * (-p.we_lml * c_ln[i].min(0.0));
+            a_el[i] = alpha * (net + sens);
+
+            let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_ir_c[i]);
+            a_ir[i] = alpha * (net + sg * (-wl * c_lneg[i]));
+
+            let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_il_c[i]);
+            a_il[i] = alpha * (net + sg * (-wr * c_lneg[i]));
+
+            let net = cpg
+                * (p.wee_hoop * gi * c_eh[i]
+                    - p.wie_cross * c_iavg[i]
+                    - wl * c_ihl_l[i]
+                    - wr * c_ihr_r[i]);
+            let sens = sg * (p.we_lml * c_ln[i].max(0.0));
+            a_eh[i] = alpha * (net + sens);
+
+            let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihr_c[i]);
+            a_ihr[i] = alpha * (net + sg * (wl * c_lpos[i]));
+
+            let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihl_c[i]);
+            a_ihl[i] = alpha * (net + sg * (wr * c_lpos[i]));
+        }
+        for d in self.deriv.iter_mut() {
+            for v in d.iter_mut() {
+                *v = sigmoid(*v);
+            }
+        }
+        for (k, d) in self.deriv.iter_mut().enumerate() {
+            let x = &self.pop[k][r..r + n];
+            if k == EH {
+                for i in 0..n {
+                    d[i] = (-x[i] + d[i]) / p.te;
+                }
+            } else {
+                for i in 0..n {
+                    d[i] = (-x[i] + d[i]) / p.ti / p.tau;
+                }
+            }
+        }
+
+        if p.soft_end_boundary {
+            for i in 0..n {
+                let b = self.blr[i];
+                self.pop[EL][r + i] *= b;
+                self.pop[EH][r + i] *= b;
+                self.hml[i] *= b;
+                self.lml[i] *= b;
+            }
+        }
+
+        let dt = p.dt;
+        let sdt = dt.sqrt();
+        for (k, d) in self.deriv.iter().enumerate() {
+            let x = &mut self.pop[k][r..r + n];
+            for i in 0..n {
+                x[i] += d[i] * dt;
+            }
+        }
+        if noisy {
+            for (row, &slot) in NOISE_SLOT.iter().enumerate() {
+                let amp = if slot == EL || slot == EH { p.ne } else { p.ni };
+                let z = &self.noise[row * n..(row + 1) * n];
+                let x = &mut self.pop[slot][r..r + n];
+                for i in 0..n {
+                    x[i] += sdt * z[i] * amp;
+                }
+            }
+        }
+        if p.clipped {
+            let (lo, hi) = (p.min_output, p.max_output);
+            for x in &mut self.pop {
+                for v in &mut x[r..r + n] {
+                    *v = v.max(lo).min(hi);
+                }
+            }
+            for v in self.hml.iter_mut().chain(self.lml.iter_mut()) {
+                *v = v.max(0.0).min(hi);
+            }
+        }
+
+        // Posture of elements 2..n-1 from the look-up table, then the spatial smoothing.
+        let post = &mut self.pad[5];
+        post[r] = self.lml[0];
+        post[r + n - 1] = self.lml[n - 1];
+        for i in 1..n - 1 {
+            let v = self.lookup.lookup(self.pop[EL][r + i], self.pop[EH][r + i]);
+            post[r + i] = if p.tube.constrained(i + 1, t) {
+                v.max(p.min_length)
+            } else {
+                v
+            };
+        }
+        self.ehat.apply(post, &mut self.lml);
+        for i in 0..n {
+            let half = self.lml[i] / 2.0;
+            self.hml[i] = 2.0 * (0.5f64 * 0.5 - half * half).sqrt() * self.mech[i];
+        }
+    }
+}

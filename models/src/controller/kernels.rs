@@ -1,0 +1,169 @@
+//! Kernels and fixed profiles of the appendix controller: the generalized logistic, the
+//! Gaussian convolution kernels (`longFlatOffsetHat`), MATLAB `conv(u, v, 'same')`, and the
+//! boundary and blending profiles built before the time loop. Indices in comments are the
+//! appendix's 1-based ones; the vectors here are 0-based (`v[i - 1]`).
+
+/// Appendix `Sigmoid`: `(1/(1 + exp(-(7x - 3))) - 1/(1 + exp(3))) * 1.05`, the generalized
+/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1)`).
+pub fn sigmoid(x: f64) -> f64 {
+    (1.0 / (1.0 + (-(x * 7.0 - 3.0)).exp()) - SIGMOID_OFFSET) * 1.05
+}
+
+/// `1/(1 + exp(3))`, the offset that puts `sigmoid(0)` at zero.
+const SIGMOID_OFFSET: f64 = 0.047_425_873_177_566_78;
+
+/// Appendix `longFlatOffsetHat(se, r, shift)`: `2r + 1` taps
+/// `out(j) = exp(-((j - r - 1 - shift)^2)/se)`, normalised to sum 1.
+pub fn long_flat_offset_hat(spread: f64, radius: usize, shift: f64) -> Vec<f64> {
+    let r = radius as f64;
+    let mut out: Vec<f64> = (1..=2 * radius + 1)
+        .map(|j| {
+            let d = j as f64 - r - 1.0 - shift;
+            (-(d * d) / spread).exp()
+        })
+        .collect();
+    let sum: f64 = out.iter().sum();
+    for v in &mut out {
+        *v /= sum;
+    }
+    out
+}
+
+/// MATLAB `conv(u, v, 'same')` (and `conv2` on row vectors) for an odd-length kernel:
+/// `out(i) = sum_m u(m) v(i - m + (len(v)+1)/2)`, zero outside `u`. Reference version
+/// allocating its result; the engine uses [`Conv`] on padded buffers.
+pub fn conv_same(u: &[f64], v: &[f64]) -> Vec<f64> {
+    let half = v.len() / 2;
+    let n = u.len();
+    (0..n)
+        .map(|i| {
+            let mut acc = 0.0;
+            for (t, &vt) in v.iter().enumerate() {
+                // u index = i + half - t
+                let m = i as isize + half as isize - t as isize;
+                if m >= 0 && (m as usize) < n {
+                    acc += vt * u[m as usize];
+                }
+            }
+            acc
+        })
+        .collect()
+}
+
+/// A kernel prepared for fast `'same'` convolution of zero-padded inputs: reversed, so the
+/// output is a correlation `out[i] = sum_s rev[s] * padded[i + s]` over contiguous memory.
+#[derive(Debug, Clone)]
+pub(crate) struct Conv {
+    rev: Vec<f64>,
+}
+
+/// Outputs computed together in registers (8 doubles = 4 SSE2 accumulators).
+const BLOCK: usize = 8;
+
+impl Conv {
+    pub(crate) fn new(kernel: &[f64]) -> Self {
+        Conv {
+            rev: kernel.iter().rev().copied().collect(),
+        }
+    }
+
+    /// `out[i] = conv(u, kernel, 'same')[i]`, where `padded` is `u` with `len(kernel)/2`
+    /// zeros on both sides (`padded.len() == out.len() + len(kernel) - 1`).
+    #[inline]
+    pub(crate) fn apply(&self, padded: &[f64], out: &mut [f64]) {
+        let k = &self.rev;
+        let n = out.len();
+        debug_assert_eq!(padded.len(), n + k.len() - 1);
+        let mut i = 0;
+        while i + BLOCK <= n {
+            let mut acc = [0.0f64; BLOCK];
+            let src = &padded[i..i + BLOCK + k.len() - 1];
+            for (s, &ks) in k.iter().enumerate() {
+                let w = &src[s..s + BLOCK];
+                for b in 0..BLOCK {
+                    acc[b] += ks * w[b];
+                }
+            }
+            out[i..i + BLOCK].copy_from_slice(&acc);
+            i += BLOCK;
+        }
+        for (o, j) in out[i..].iter_mut().zip(i..) {
+            let mut acc = 0.0;
+            for (s, &ks) in k.iter().enumerate() {
+                acc += ks * padded[j + s];
+            }
+            *o = acc;
+        }
+    }
+}
+
+/// Appendix `BoundaryCondLR`, the soft end of the excitatory layers (ch. 8.2):
+/// `((i - 1)/LRSpread)^1.3` for `i = 1..LRSpread`, `(-(i - n)/LRSpread)^1.3` for
+/// `i = n down to n - LRSpread`, 1 elsewhere.
+pub fn boundary_lr(n: usize, lr_spread: usize) -> Vec<f64> {
+    let mut b = vec![1.0; n];
+    let s = lr_spread as f64;
+    for i in 1..=lr_spread.min(n) {
+        b[i - 1] = ((i as f64 - 1.0) / s).powf(1.3);
+    }
+    let lo = n.saturating_sub(lr_spread).max(1);
+    for i in (lo..=n).rev() {
+        b[i - 1] = (-(i as f64 - n as f64) / s).powf(1.3);
+    }
+    b
+}
+
+/// Appendix `MechBoundaryCond` (exponent 4, head ramp `head` = 40) and `MechBoundaryCond2`
+/// (exponents 3 and 6, ramp 80): the taper of the segment heights at both ends; the last
+/// `circumcision` elements (the head populations without muscles) are 0.
+fn mech_profile(n: usize, circumcision: usize, ramp: usize, p_ramp: i32, p_end: i32) -> Vec<f64> {
+    let mut b = vec![1.0; n];
+    for i in 1..=ramp.min(n) {
+        b[i - 1] = ((i as f64 - 1.0) / ramp as f64).powi(p_ramp);
+    }
+    let end = n.saturating_sub(circumcision);
+    let lo = end.saturating_sub(30).max(1);
+    for i in (lo..=end).rev() {
+        if i >= 1 {
+            b[i - 1] = (-(i as f64 - end as f64) / 30.0).powi(p_end);
+        }
+    }
+    for i in end.max(1)..=n {
+        b[i - 1] = 0.0;
+    }
+    b
+}
+
+/// Appendix `MechBoundaryCond`, applied to `HML`.
+pub fn mech_boundary(n: usize, circumcision: usize) -> Vec<f64> {
+    mech_profile(n, circumcision, 40, 4, 4)
+}
+
+/// Appendix `MechBoundaryCond2`, applied to `HML2` (only used to find the widest segment in
+/// the motion analysis).
+pub fn mech_boundary2(n: usize, circumcision: usize) -> Vec<f64> {
+    mech_profile(n, circumcision, 80, 3, 6)
+}
+
+/// Appendix `Decrement` (the `[G]` profile of eq. 8-3, CPG share; the sensory share is
+/// `1 - G`): `DecMin + (1.8 (i - n DecCenter))^4 / (1.4 n DecCenter)^4` for
+/// `i = DecStart..n`, clamped to `[DecMin, DecMax]`, then reversed (`fliplr`) so the head
+/// (element n) is pure network.
+pub fn decrement(
+    n: usize,
+    dec_start: usize,
+    dec_center: f64,
+    dec_min: f64,
+    dec_max: f64,
+) -> Vec<f64> {
+    let mut d = vec![1.0; n];
+    let c = n as f64 * dec_center;
+    for i in dec_start.max(1)..=n {
+        d[i - 1] = dec_min + 1.0 * (1.8 * (i as f64 - c)).powi(4) / (1.4 * c).powi(4);
+    }
+    for v in &mut d {
+        *v = v.max(dec_min).min(dec_max);
+    }
+    d.reverse();
+    d
+}
