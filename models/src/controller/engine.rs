@@ -128,6 +128,45 @@ pub struct ControllerRun {
 }
 
 impl ControllerRun {
+    /// A run from stored arrays (e.g. read back from a table, or made by hand): `arrays`
+    /// in [`StateArray::ALL`] order, each `time.len() x params.worm_length`.
+    pub fn from_parts(
+        params: ControllerParams,
+        time: Vec<f64>,
+        wie_left: Vec<f64>,
+        wie_right: Vec<f64>,
+        arrays: [Vec<f64>; 8],
+    ) -> Result<Self, ControllerError> {
+        params.validate()?;
+        let steps = time.len();
+        let n = params.worm_length;
+        if wie_left.len() != steps || wie_right.len() != steps {
+            return Err(ControllerError::InsufficientData(format!(
+                "wie_left/wie_right have {}/{} values for {steps} steps",
+                wie_left.len(),
+                wie_right.len()
+            )));
+        }
+        for (a, v) in StateArray::ALL.iter().zip(&arrays) {
+            if v.len() != steps * n {
+                return Err(ControllerError::InsufficientData(format!(
+                    "{} has {} values, expected {steps} x {n}",
+                    a.name(),
+                    v.len()
+                )));
+            }
+        }
+        Ok(ControllerRun {
+            params,
+            steps,
+            n_elements: n,
+            time,
+            wie_left,
+            wie_right,
+            data: arrays,
+        })
+    }
+
     /// The whole array, `steps x n_elements` row-major.
     pub fn array(&self, a: StateArray) -> &[f64] {
         &self.data[a.index()]

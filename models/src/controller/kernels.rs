@@ -4,7 +4,7 @@
 //! appendix's 1-based ones; the vectors here are 0-based (`v[i - 1]`).
 
 /// Appendix `Sigmoid`: `(1/(1 + exp(-(7x - 3))) - 1/(1 + exp(3))) * 1.05`, the generalized
-/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1)`).
+/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1.0002)`).
 pub fn sigmoid(x: f64) -> f64 {
     (1.0 / (1.0 + (-(x * 7.0 - 3.0)).exp()) - SIGMOID_OFFSET) * 1.05
 }

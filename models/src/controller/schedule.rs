@@ -97,10 +97,14 @@ impl Fig40Profile {
         }
     }
 
-    /// The closed-loop preset with this filter.
+    /// The closed-loop preset with this filter and no length floor (`tube = off`): Fig. 40
+    /// shows an unconstrained body. (The printed `SoilModel = 1` floor everywhere acts like
+    /// the narrow tube of Fig. 41: `LML >= 0.49` keeps `LMLNormalized >= -0.01`, which all
+    /// but removes the stretch input of `ELong`.)
     pub fn params(self) -> ControllerParams {
         ControllerParams {
             blend: self.blend(),
+            tube: TubeSchedule::Off,
             ..ControllerParams::closed_loop()
         }
     }
