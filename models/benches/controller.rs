@@ -8,7 +8,9 @@
 
 use std::time::{Duration, Instant};
 
-use peristalsis_models::controller::{ControllerParams, Noise, RunOptions, run};
+use peristalsis_models::controller::{
+    ControllerParams, Noise, RunOptions, StateArray, SweepOptions, linspace, run, sweep,
+};
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -35,10 +37,46 @@ fn main() {
         let t0 = Instant::now();
         let r = run(&params, &opts).expect("run");
         times.push(t0.elapsed());
-        check += r.row_sum(peristalsis_models::controller::StateArray::Lml, 1799);
+        check += r.row_sum(StateArray::Lml, 1799);
     }
     println!(
         "controller run, 1800 steps, 150 elements: median {:.2} ms over {runs} runs (target < 20 ms) [check {check:.3}]",
         median(times).as_secs_f64() * 1e3
+    );
+    let quiet = RunOptions {
+        steps: 1800,
+        noise: Noise::Off,
+    };
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        let r = run(&params, &quiet).expect("run");
+        times.push(t0.elapsed());
+        check += r.row_sum(StateArray::ELong, 1799);
+    }
+    println!(
+        "controller run, 1800 steps, noise off: median {:.2} ms over {runs} runs [check {check:.3}]",
+        median(times).as_secs_f64() * 1e3
+    );
+
+    let n = env_usize("BENCH_SWEEP_N", 32);
+    if n == 0 {
+        return;
+    }
+    let grid = linspace(0.5, 8.0, n);
+    let t0 = Instant::now();
+    let s = sweep(
+        &ControllerParams::open_loop(),
+        &grid,
+        &grid,
+        &SweepOptions::default(),
+    )
+    .expect("sweep");
+    let elapsed = t0.elapsed();
+    let moving = s.temporal_frequency.iter().filter(|f| **f != 0.0).count();
+    println!(
+        "sweep {n} x {n} of 1800-step runs on {} threads: {:.2} s (target < 30 s for 32 x 32 on 2 cores) [{moving} moving cells]",
+        rayon::current_num_threads(),
+        elapsed.as_secs_f64()
     );
 }

@@ -4,7 +4,7 @@
 //!
 //! Method, on the interior elements (`lr_spread` away from both ends, outside the soft
 //! boundary) of the rows after `transient_steps`:
-//! - temporal frequency `f0`: upward crossings of each element's mean-removed series with
+//! - temporal frequency `f0` (equally spaced rows assumed): upward crossings of each element's mean-removed series with
 //!   hysteresis (`+-0.1` of its standard deviation), averaged over elements, per unit `t`;
 //!   fewer than one cycle in the window counts as a static wave (`f0 = 0`);
 //! - direction: the phase `phi_e` of each element at `f0` (a single-frequency DFT); the
@@ -13,7 +13,7 @@
 //! - spatial frequency: at every `spatial_stride`-th row, the least-squares sinusoid
 //!   `a + b cos(2 pi k x) + c sin(2 pi k x)` (x in body lengths = elements / worm_length)
 //!   with the largest explained variance over `k` in `[k_min, k_max]` waves per body
-//!   length (grid, then golden-section refinement); the median over rows;
+//!   length (grid of 0.1, then golden-section refinement); the median over rows;
 //! - wave speed = temporal / spatial frequency, body lengths per unit `t` (signed).
 
 use super::ControllerError;
@@ -153,10 +153,14 @@ pub(crate) fn measures_from(
         for e in 0..m {
             let col = &series[e * rows..(e + 1) * rows];
             let (mut zr, mut zi) = (0.0, 0.0);
-            for (s, &x) in col.iter().enumerate() {
-                let (sn, cs) = (w * time[s]).sin_cos();
+            let (mut sn, mut cs) = (w * time[0]).sin_cos();
+            let (dsn, dcs) = (w * (time[1] - time[0])).sin_cos();
+            for &x in col {
                 zr += x * cs;
                 zi -= x * sn;
+                let c_next = cs * dcs - sn * dsn;
+                sn = sn * dcs + cs * dsn;
+                cs = c_next;
             }
             if e > 0 {
                 // Z_e conj(Z_{e-1})
@@ -211,8 +215,12 @@ fn explained(xs: &[f64], y: &[f64], k: f64) -> f64 {
     // Normal equations of [1, c, s].
     let (mut n, mut sc, mut ss, mut scc, mut scs, mut sss) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let (mut y1, mut yc, mut ys, mut yy) = (0.0, 0.0, 0.0, 0.0);
-    for (&x, &v) in xs.iter().zip(y) {
-        let (s, c) = (w * x).sin_cos();
+    // xs are equally spaced: rotate (cos, sin) by one step instead of evaluating each.
+    let x0 = xs.first().copied().unwrap_or(0.0);
+    let dx = if xs.len() > 1 { xs[1] - xs[0] } else { 0.0 };
+    let (mut s, mut c) = (w * x0).sin_cos();
+    let (ds, dc) = (w * dx).sin_cos();
+    for &v in y {
         n += 1.0;
         sc += c;
         ss += s;
@@ -223,6 +231,9 @@ fn explained(xs: &[f64], y: &[f64], k: f64) -> f64 {
         yc += v * c;
         ys += v * s;
         yy += v * v;
+        let c_next = c * dc - s * ds;
+        s = s * dc + c * ds;
+        c = c_next;
     }
     let a = nalgebra::Matrix3::new(n, sc, ss, sc, scc, scs, ss, scs, sss);
     let b = nalgebra::Vector3::new(y1, yc, ys);
@@ -242,7 +253,7 @@ fn best_wavenumber(xs: &[f64], y: &[f64], k_min: f64, k_max: f64) -> Option<f64>
     if var < 1e-10 {
         return None;
     }
-    let steps = ((k_max - k_min) / 0.05).ceil().max(2.0) as usize;
+    let steps = ((k_max - k_min) / 0.1).ceil().max(2.0) as usize;
     let dk = (k_max - k_min) / steps as f64;
     let mut best = (k_min, f64::NEG_INFINITY);
     for i in 0..=steps {
@@ -258,7 +269,7 @@ fn best_wavenumber(xs: &[f64], y: &[f64], k_min: f64, k_max: f64) -> Option<f64>
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
     let (mut fc, mut fd) = (explained(xs, y, c), explained(xs, y, d));
-    for _ in 0..40 {
+    for _ in 0..30 {
         if fc > fd {
             b = d;
             d = c;
