@@ -10,6 +10,7 @@ pub mod fit;
 pub mod geometry;
 pub mod mesh;
 pub mod signal;
+pub mod sim;
 
 pub use error::ModelError;
 pub use geometry::RobotGeometry;

@@ -1,4 +1,5 @@
 //! Integration tests of the models crate: one module per problem class.
 
 mod fit_recovery;
+mod sim;
 mod thesis;

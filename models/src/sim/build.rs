@@ -1,0 +1,367 @@
+//! Builds the multibody of ch. 7 (Fig. 23) in rapier: a chain of braided-mesh elements
+//! (Fig. 20), each a four-bar rhombus whose vertical diagonal is the hoop actuator and whose
+//! horizontal diagonal is the axial return spring.
+//!
+//! Layout (side view, +x = direction of travel, segment 0 = head): segment `i` has a top node
+//! `T_i`, a bottom node `B_i` (its foot) and shares its front and back nodes `K_i`, `K_{i+1}`
+//! with its neighbours. Its four bars `K_i-T_i`, `T_i-K_{i+1}`, `K_i-B_i`, `B_i-K_{i+1}` are
+//! each split into `pieces_per_bar` rigid pieces joined by torsional springs. The "modified"
+//! four-bar: the mesh strands run straight through the crossing nodes (`T_{i-1}-K_i-B_i` and
+//! `B_{i-1}-K_i-T_i`), so the bars meeting there are joined by torsional springs too, and
+//! the two strands cross on a free pin; at `T_i`, `B_i` and the end nodes the bars are pinned.
+//!
+//! Springs: every spring is a rapier joint motor, which rapier integrates implicitly inside
+//! its constraint solver (stable at any stiffness with a fixed step): torsional springs are
+//! revolute-joint position motors (target 0 = the straight strand, stiffness k, damping c),
+//! the hoop actuators and axial springs are spring joints (a position motor on the distance
+//! of the two anchors), all with the force-based motor model so k and c are in SI units.
+
+use rapier2d_f64::prelude::*;
+
+use super::params::SimParams;
+
+/// Which bar of a segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BarSide {
+    /// Front node to top node.
+    FrontTop,
+    /// Top node to back node.
+    BackTop,
+    /// Front node to foot.
+    FrontBottom,
+    /// Foot to back node.
+    BackBottom,
+}
+
+/// One bar: its pieces in order from its start node to its end node.
+#[derive(Debug, Clone)]
+pub(crate) struct Bar {
+    pub segment: usize,
+    pub side: BarSide,
+    pub pieces: Vec<RigidBodyHandle>,
+}
+
+/// A point fixed on a body: the body and the point in its local frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BodyPoint {
+    pub body: RigidBodyHandle,
+    pub local: Vector,
+}
+
+impl BodyPoint {
+    pub(crate) fn world(&self, bodies: &RigidBodySet) -> Vector {
+        bodies.get(self.body).map_or(Vector::splat(f64::NAN), |b| {
+            b.position().transform_point(self.local)
+        })
+    }
+}
+
+/// The built world and the handles the run needs.
+pub(crate) struct Robot {
+    pub world: PhysicsWorld,
+    pub hooks: super::friction::SlipFriction,
+    pub ground: ColliderHandle,
+    /// Foot collider of each segment, head first.
+    pub feet: Vec<ColliderHandle>,
+    /// Foot node of each segment.
+    pub foot_points: Vec<BodyPoint>,
+    /// Hoop actuator joint of each segment and its two ends (top, bottom).
+    pub actuators: Vec<ImpulseJointHandle>,
+    pub actuator_ends: Vec<(BodyPoint, BodyPoint)>,
+    /// The front/back nodes `K_0 ..= K_N`.
+    pub k_nodes: Vec<BodyPoint>,
+    pub bars: Vec<Bar>,
+    pub pieces: Vec<RigidBodyHandle>,
+    pub half_piece_m: f64,
+    /// Both ends of every pin joint (free or torsional), to measure joint drift.
+    pub pins: Vec<(BodyPoint, BodyPoint)>,
+}
+
+impl std::fmt::Debug for Robot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Robot")
+            .field("pieces", &self.pieces.len())
+            .field("bars", &self.bars.len())
+            .finish_non_exhaustive()
+    }
+}
+
+const GROUND_GROUP: Group = Group::GROUP_1;
+const BODY_GROUP: Group = Group::GROUP_2;
+
+impl Robot {
+    /// Builds the undeformed body (every segment at the relaxed height, strands straight),
+    /// standing on its feet on flat ground at y = 0, head at x = 0.
+    pub(crate) fn build(p: &SimParams) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, -p.gravity_mps2);
+        let ip = &mut world.integration_parameters;
+        ip.dt = p.time_step_s;
+        ip.num_solver_iterations = p.solver_substeps;
+        // Bodies are centimetre-sized: rapier scales its tolerances by this.
+        ip.length_unit = 0.05;
+        // The friction hook must see every step's contacts.
+        ip.contact_recycling = false;
+        ip.static_contact_softness.natural_frequency = p.contact_natural_frequency_hz;
+
+        let n = p.n_segments;
+        let h0 = p.relaxed_height_m();
+        let e0 = p.rest_segment_length_m();
+        let m = p.pieces_per_bar;
+        let bar_len = p.bar_length_m();
+        let half_piece = 0.5 * bar_len / m as f64;
+        let piece_mass = p.total_mass_kg / (4 * n * m) as f64;
+        let axis_y = 0.5 * h0 + p.foot_radius_m;
+
+        let ground_body = world.insert_body(RigidBodyBuilder::fixed());
+        let ground = world.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(1.0e3, 0.5)
+                .translation(Vector::new(0.0, -0.5))
+                .friction(p.kinetic_friction)
+                .collision_groups(InteractionGroups::new(
+                    GROUND_GROUP,
+                    BODY_GROUP,
+                    InteractionTestMode::And,
+                ))
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
+            ground_body,
+            &mut world.bodies,
+        );
+        let body_groups =
+            InteractionGroups::new(BODY_GROUP, GROUND_GROUP, InteractionTestMode::And);
+
+        let k = |i: usize| Vector::new(-(i as f64) * e0, axis_y);
+        let top = |i: usize| Vector::new(-(i as f64 + 0.5) * e0, axis_y + 0.5 * h0);
+        let bottom = |i: usize| Vector::new(-(i as f64 + 0.5) * e0, axis_y - 0.5 * h0);
+
+        let mut bars = Vec::with_capacity(4 * n);
+        let mut pieces = Vec::with_capacity(4 * n * m);
+        let mut pins = Vec::with_capacity(4 * n * m + 3 * n);
+        let mut torsion = |world: &mut PhysicsWorld, a: BodyPoint, b: BodyPoint, springy: bool| {
+            pins.push((a, b));
+            let rot_a = world
+                .bodies
+                .get(a.body)
+                .map_or(0.0, |x| x.rotation().angle());
+            let rot_b = world
+                .bodies
+                .get(b.body)
+                .map_or(0.0, |x| x.rotation().angle());
+            // Frames aligned in world space at construction: joint angle 0 = as built.
+            let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(Pose::new(a.local, 0.0))
+                .local_frame2(Pose::new(b.local, rot_a - rot_b))
+                .contacts_enabled(false);
+            if springy {
+                builder = builder
+                    .motor_position(
+                        JointAxis::AngX,
+                        0.0,
+                        p.torsion_stiffness_nm_per_rad,
+                        p.torsion_damping_nms_per_rad,
+                    )
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            }
+            world
+                .impulse_joints
+                .insert(a.body, b.body, builder.build(), true);
+        };
+
+        for seg in 0..n {
+            for (side, from, to) in [
+                (BarSide::FrontTop, k(seg), top(seg)),
+                (BarSide::BackTop, top(seg), k(seg + 1)),
+                (BarSide::FrontBottom, k(seg), bottom(seg)),
+                (BarSide::BackBottom, bottom(seg), k(seg + 1)),
+            ] {
+                let dir = to - from;
+                let angle = dir.y.atan2(dir.x);
+                let mut handles = Vec::with_capacity(m);
+                for j in 0..m {
+                    let centre = from + dir * ((j as f64 + 0.5) / m as f64);
+                    let body = world.insert_body(
+                        RigidBodyBuilder::dynamic()
+                            .translation(centre)
+                            .rotation(angle)
+                            .can_sleep(false),
+                    );
+                    world.colliders.insert_with_parent(
+                        ColliderBuilder::capsule_x(half_piece, p.bar_radius_m)
+                            .mass(piece_mass)
+                            .friction(p.kinetic_friction)
+                            .collision_groups(body_groups),
+                        body,
+                        &mut world.bodies,
+                    );
+                    if let Some(&prev) = handles.last() {
+                        torsion(
+                            &mut world,
+                            BodyPoint {
+                                body: prev,
+                                local: Vector::new(half_piece, 0.0),
+                            },
+                            BodyPoint {
+                                body,
+                                local: Vector::new(-half_piece, 0.0),
+                            },
+                            true,
+                        );
+                    }
+                    handles.push(body);
+                    pieces.push(body);
+                }
+                bars.push(Bar {
+                    segment: seg,
+                    side,
+                    pieces: handles,
+                });
+            }
+        }
+
+        let start = |bar: &Bar| BodyPoint {
+            body: bar.pieces[0],
+            local: Vector::new(-half_piece, 0.0),
+        };
+        let end = |bar: &Bar| BodyPoint {
+            body: bar.pieces[m - 1],
+            local: Vector::new(half_piece, 0.0),
+        };
+        let bar = |seg: usize, side: usize| &bars[4 * seg + side];
+        let (ft, bt, fb, bb) = (0, 1, 2, 3);
+
+        let mut feet = Vec::with_capacity(n);
+        let mut foot_points = Vec::with_capacity(n);
+        let mut actuators = Vec::with_capacity(n);
+        let mut actuator_ends = Vec::with_capacity(n);
+        let mut k_nodes = Vec::with_capacity(n + 1);
+        for seg in 0..n {
+            // Pins at the top node and at the foot.
+            let (t1, t2) = (end(bar(seg, ft)), start(bar(seg, bt)));
+            torsion(&mut world, t1, t2, false);
+            let (b1, b2) = (end(bar(seg, fb)), start(bar(seg, bb)));
+            torsion(&mut world, b1, b2, false);
+            // The foot: a ball on the node, larger than the bar capsules.
+            let foot = world.colliders.insert_with_parent(
+                ColliderBuilder::ball(p.foot_radius_m)
+                    .translation(b1.local)
+                    .density(0.0)
+                    .friction(p.kinetic_friction)
+                    .collision_groups(body_groups),
+                b1.body,
+                &mut world.bodies,
+            );
+            feet.push(foot);
+            foot_points.push(b1);
+            // Hoop actuator across the segment, top to foot.
+            let actuator = SpringJointBuilder::new(
+                h0,
+                p.actuator_stiffness_n_per_m,
+                p.actuator_damping_ns_per_m,
+            )
+            .local_anchor1(t1.local)
+            .local_anchor2(b1.local)
+            .contacts_enabled(false)
+            .build();
+            actuators.push(
+                world
+                    .impulse_joints
+                    .insert(t1.body, b1.body, actuator, true),
+            );
+            actuator_ends.push((t1, b1));
+            // Axial return spring from the front node to the back node.
+            let (kf, kb) = (start(bar(seg, ft)), end(bar(seg, bt)));
+            let axial = SpringJointBuilder::new(
+                p.axial_rest_length_m,
+                p.axial_stiffness_n_per_m,
+                p.axial_damping_ns_per_m,
+            )
+            .local_anchor1(kf.local)
+            .local_anchor2(kb.local)
+            .contacts_enabled(false)
+            .build();
+            world.impulse_joints.insert(kf.body, kb.body, axial, true);
+            k_nodes.push(kf);
+        }
+        k_nodes.push(end(bar(n - 1, bt)));
+
+        // The crossing nodes: head and tail ends are pins; interior nodes carry the two
+        // straight strands (torsional springs) crossing on a pin.
+        let (h1, h2) = (start(bar(0, ft)), start(bar(0, fb)));
+        torsion(&mut world, h1, h2, false);
+        let (e1, e2) = (end(bar(n - 1, bt)), end(bar(n - 1, bb)));
+        torsion(&mut world, e1, e2, false);
+        for node in 1..n {
+            let (ahead, behind) = (node - 1, node);
+            // T_{i-1} -> K_i -> B_i and B_{i-1} -> K_i -> T_i.
+            let s1 = (end(bar(ahead, bt)), start(bar(behind, fb)));
+            let s2 = (end(bar(ahead, bb)), start(bar(behind, ft)));
+            torsion(&mut world, s1.0, s1.1, true);
+            torsion(&mut world, s2.0, s2.1, true);
+            torsion(&mut world, s1.0, s2.0, false);
+        }
+
+        Self {
+            world,
+            hooks: super::friction::SlipFriction {
+                static_friction: p.static_friction,
+                kinetic_friction: p.kinetic_friction,
+                stick_speed_mps: p.stick_speed_mps,
+            },
+            ground,
+            feet,
+            foot_points,
+            actuators,
+            actuator_ends,
+            k_nodes,
+            bars,
+            pieces,
+            half_piece_m: half_piece,
+            pins,
+        }
+    }
+
+    /// Sets the rest length of actuator `i`.
+    pub(crate) fn set_actuator_rest_m(&mut self, i: usize, rest_m: f64, p: &SimParams) {
+        if let Some(joint) = self.world.impulse_joints.get_mut(self.actuators[i], false) {
+            joint.data.set_motor_position(
+                JointAxis::LinX,
+                rest_m,
+                p.actuator_stiffness_n_per_m,
+                p.actuator_damping_ns_per_m,
+            );
+        }
+    }
+
+    /// Whether foot `i` has an active contact with the ground.
+    pub(crate) fn foot_in_contact(&self, i: usize) -> bool {
+        self.world
+            .narrow_phase
+            .contact_pair(self.ground, self.feet[i])
+            .is_some_and(|pair| pair.has_any_active_contact())
+    }
+
+    /// Largest separation of the two ends of any pin joint, m: the solver's joint drift.
+    pub(crate) fn max_pin_gap_m(&self) -> f64 {
+        let bodies = &self.world.bodies;
+        self.pins
+            .iter()
+            .map(|(a, b)| (a.world(bodies) - b.world(bodies)).length())
+            .fold(0.0, f64::max)
+    }
+
+    /// Mass-weighted centre of mass of the body, m.
+    pub(crate) fn centre_of_mass(&self) -> Vector {
+        let (mut sum, mut mass) = (Vector::ZERO, 0.0);
+        for &h in &self.pieces {
+            if let Some(b) = self.world.bodies.get(h) {
+                sum += b.center_of_mass() * b.mass();
+                mass += b.mass();
+            }
+        }
+        if mass > 0.0 {
+            sum / mass
+        } else {
+            Vector::splat(f64::NAN)
+        }
+    }
+}

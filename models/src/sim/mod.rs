@@ -1,0 +1,18 @@
+//! 2-D dynamic simulation of the worm robot (ch. 7), rebuilt on rapier2d (f64).
+//!
+//! [`simulate`] runs a [`SimParams`] and returns a [`SimRun`]: foot (lower node) marker
+//! tracks, centre of mass, contacts, actuator commands and lengths, and the body as line
+//! strips per sample. [`summary`] holds the measures of ch. 10.1 (speed in body lengths/s,
+//! peak strain).
+
+mod actuation;
+mod build;
+mod friction;
+mod params;
+mod run;
+pub mod summary;
+
+pub use actuation::{cam_angle_rad, command_m, eq_7_1_length_m, ramp_weight};
+pub use build::BarSide;
+pub use params::{SimError, SimParams};
+pub use run::{BodyFrames, SimRun, Strip, StripKind, simulate};

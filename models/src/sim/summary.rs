@@ -1,0 +1,94 @@
+//! Measures of a simulation run that ch. 10.1 reports: speed in body lengths per second
+//! (Fig. 31) and the peak segment strain against eq. 6-7.
+
+use super::run::SimRun;
+
+/// Speed and strain measures of one run, taken over whole cam cycles after a settling time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSummary {
+    /// Start of the measured window, s.
+    pub from_s: f64,
+    /// End of the measured window (a whole number of cam cycles after `from_s`), s.
+    pub to_s: f64,
+    /// Mean speed of the centre of mass along +x, m/s.
+    pub mean_speed_mps: f64,
+    /// Mean body length (sum of the segments' axial lengths), m.
+    pub mean_body_length_m: f64,
+    /// `mean_speed_mps / mean_body_length_m`, body lengths/s (Fig. 31).
+    pub speed_body_lengths_per_s: f64,
+    /// Largest segment strain in the window, against the undeformed segment (eq. 6-5).
+    pub peak_strain: f64,
+    /// The eq. 6-7 prediction of the peak strain for the full cam stroke.
+    pub predicted_peak_strain: f64,
+    /// Share of foot samples in ground contact.
+    pub contact_fraction: f64,
+}
+
+impl SimRun {
+    /// Strain of segment `segment` per sample: `(length - e) / e` with `e` the undeformed
+    /// segment length (eq. 6-5, 6-6).
+    pub fn segment_strain(&self, segment: usize) -> Vec<f64> {
+        let e = self.params.rest_segment_length_m();
+        self.segment_length_m
+            .get(segment)
+            .map_or_else(Vec::new, |l| l.iter().map(|x| (x - e) / e).collect())
+    }
+
+    /// Summary over whole cam cycles starting at `from_s`; `None` if the run has less than
+    /// one full cycle after `from_s`.
+    pub fn summary(&self, from_s: f64) -> Option<SimSummary> {
+        let period = 1.0 / self.params.cam_frequency_hz();
+        let end = *self.time_s.last()?;
+        let cycles = ((end - from_s) / period + 1e-9).floor();
+        if cycles < 1.0 {
+            return None;
+        }
+        let to_s = from_s + cycles * period;
+        let i0 = self.index_at(from_s)?;
+        let i1 = self.index_at(to_s)?;
+        if i1 <= i0 {
+            return None;
+        }
+        let span = self.time_s[i1] - self.time_s[i0];
+        let mean_speed_mps = (self.com_x_m[i1] - self.com_x_m[i0]) / span;
+        let n = (i1 - i0 + 1) as f64;
+        let mean_body_length_m = (i0..=i1)
+            .map(|k| self.segment_length_m.iter().map(|s| s[k]).sum::<f64>())
+            .sum::<f64>()
+            / n;
+        let e = self.params.rest_segment_length_m();
+        let peak_strain = self
+            .segment_length_m
+            .iter()
+            .flat_map(|s| s[i0..=i1].iter())
+            .fold(f64::NEG_INFINITY, |m, &l| m.max((l - e) / e));
+        let contacts: usize = self
+            .foot_contact
+            .iter()
+            .map(|c| c[i0..=i1].iter().filter(|&&b| b).count())
+            .sum();
+        Some(SimSummary {
+            from_s: self.time_s[i0],
+            to_s: self.time_s[i1],
+            mean_speed_mps,
+            mean_body_length_m,
+            speed_body_lengths_per_s: mean_speed_mps / mean_body_length_m,
+            peak_strain,
+            predicted_peak_strain: self.params.predicted_peak_strain(),
+            contact_fraction: contacts as f64 / (n * self.foot_contact.len() as f64),
+        })
+    }
+
+    /// Index of the sample nearest `time_s`.
+    fn index_at(&self, time_s: f64) -> Option<usize> {
+        let first = *self.time_s.first()?;
+        let last = self.time_s.len() - 1;
+        let dt = if last > 0 {
+            (self.time_s[last] - first) / last as f64
+        } else {
+            return Some(0);
+        };
+        let i = ((time_s - first) / dt).round();
+        (i >= 0.0 && i <= last as f64).then_some(i as usize)
+    }
+}

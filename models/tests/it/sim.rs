@@ -1,0 +1,370 @@
+//! Guards the 2-D dynamic simulation of ch. 7 against the thesis results of ch. 10.1 and
+//! against the physics it must keep (joints, ground, determinism).
+
+use peristalsis_models::fit::{self, FitOptions, FitProblem, MarkerSeries, Variant};
+use peristalsis_models::signal;
+use peristalsis_models::sim::{self, SimError, SimParams, SimRun, StripKind};
+
+/// Settling time before the measured window: the ramp plus two body-wave crossings (the
+/// thesis reaches its "maximum average speed after two cycles", Fig. 34).
+fn settle_s(p: &SimParams) -> f64 {
+    p.ramp_s + 2.0 * p.body_wave_period_s / p.n_waves as f64
+}
+
+fn fig31_run(n_waves: usize, duration_s: f64) -> SimRun {
+    let p = SimParams {
+        duration_s,
+        ..SimParams::fig31(n_waves)
+    };
+    sim::simulate(&p).expect("simulation runs")
+}
+
+#[test]
+#[ignore = "probe: prints figures"]
+fn probe() {
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
+    let p = SimParams {
+        duration_s: env("D", 10.0),
+        time_step_s: env("DT", 1e-3),
+        solver_substeps: env("SUB", 8.0) as usize,
+        body_wave_period_s: env("TW", 2.0 / 0.9),
+        torsion_stiffness_nm_per_rad: env("KT", 6.0),
+        ..SimParams::fig31(env("W", 1.0) as usize)
+    };
+    let t0 = std::time::Instant::now();
+    let run = sim::simulate(&p).expect("runs");
+    println!("wall {:?} steps {}", t0.elapsed(), run.steps);
+    for k in (0..run.time_s.len()).step_by(if env("V", 0.0) > 0.0 { 50 } else { 1_000_000 }) {
+        let c: String = run
+            .foot_contact
+            .iter()
+            .map(|c| if c[k] { '#' } else { '.' })
+            .collect();
+        println!(
+            "t {:5.2} com ({:7.4},{:6.4}) head ({:7.4},{:6.4}) act0 {:.3}/{:.3} gap {:.4} {}",
+            run.time_s[k],
+            run.com_x_m[k],
+            run.com_y_m[k],
+            run.foot_x_m[0][k],
+            run.foot_y_m[0][k],
+            run.actuator_command_m[0][k],
+            run.actuator_length_m[0][k],
+            run.joint_error_m[k],
+            c
+        );
+    }
+    let s = run.summary(settle_s(&p)).expect("window");
+    println!(
+        "W {} TW {} BL/s {:.4} m/s {:.4} body {:.3} peak {:.2} contact {:.2} maxgap {:.4}",
+        p.n_waves,
+        p.body_wave_period_s,
+        s.speed_body_lengths_per_s,
+        s.mean_speed_mps,
+        s.mean_body_length_m,
+        s.peak_strain,
+        s.contact_fraction,
+        run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x))
+    );
+}
+
+#[test]
+fn defaults_are_table_2_and_validate() {
+    // Guards the Table 2 / eq. 7-1 defaults and that they pass validation.
+    let p = SimParams::default();
+    assert_eq!(p.n_segments, 12);
+    assert_eq!(p.pieces_per_bar, 3);
+    assert_eq!(
+        (p.actuator_d_m, p.cam_radius_m, p.crank_arm_m),
+        (0.5, 0.08, 0.07)
+    );
+    assert_eq!(p.torsion_stiffness_nm_per_rad, 6.0);
+    assert_eq!(
+        (p.actuator_stiffness_n_per_m, p.actuator_damping_ns_per_m),
+        (640.0, 1.0)
+    );
+    assert_eq!(
+        (p.axial_stiffness_n_per_m, p.axial_rest_length_m),
+        (127.0, 0.15)
+    );
+    assert_eq!(p.total_mass_kg, 0.19);
+    assert_eq!((p.static_friction, p.kinetic_friction), (0.3, 0.2));
+    p.validate().expect("defaults are valid");
+    // eq. 6-7 with d = 0.48 m, stroke 0.28 m, alpha = 20 deg: 4.25 (thesis: 4.2).
+    assert!((p.predicted_peak_strain() - 4.25).abs() < 0.01);
+    // Same wave speed for every wave count: the cam turns n_waves times per crossing.
+    assert!(
+        (SimParams::fig31(3).cam_frequency_hz() - 3.0 * SimParams::fig31(1).cam_frequency_hz())
+            .abs()
+            < 1e-12
+    );
+}
+
+#[test]
+fn invalid_parameters_are_rejected_before_a_run() {
+    // Guards validate(): each bad value is named in the error and nothing is simulated.
+    let cases: Vec<(SimParams, &str)> = vec![
+        (
+            SimParams {
+                n_segments: 5,
+                ..SimParams::default()
+            },
+            "n_segments",
+        ),
+        (
+            SimParams {
+                n_waves: 0,
+                ..SimParams::default()
+            },
+            "n_waves",
+        ),
+        (
+            SimParams {
+                time_step_s: 0.0,
+                ..SimParams::default()
+            },
+            "time_step_s",
+        ),
+        (
+            SimParams {
+                static_friction: 0.1,
+                ..SimParams::default()
+            },
+            "static_friction",
+        ),
+        (
+            SimParams {
+                actuator_d_m: 0.2,
+                ..SimParams::default()
+            },
+            "actuator_d_m",
+        ),
+        (
+            SimParams {
+                total_mass_kg: f64::NAN,
+                ..SimParams::default()
+            },
+            "total_mass_kg",
+        ),
+    ];
+    for (p, name) in cases {
+        match sim::simulate(&p) {
+            Err(SimError::InvalidParameter { name: got, .. }) => assert_eq!(got, name),
+            other => panic!("{name}: expected InvalidParameter, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn params_deserialize_with_defaults_and_reject_unknown_fields() {
+    // Guards the serde contract of the config file: partial tables fill from defaults.
+    let p: SimParams = serde_json_like("{\"n_waves\": 3}");
+    assert_eq!(p.n_waves, 3);
+    assert_eq!(p.n_segments, 12);
+    assert!(
+        serde::Deserialize::deserialize(serde::de::value::MapDeserializer::<
+            _,
+            serde::de::value::Error,
+        >::new([("no_such_field", 1.0f64)].into_iter()))
+        .map(|p: SimParams| p)
+        .is_err()
+    );
+}
+
+/// Deserializes a flat `{"key": number}` object without a JSON dependency.
+fn serde_json_like(text: &str) -> SimParams {
+    let body = text.trim().trim_start_matches('{').trim_end_matches('}');
+    let pairs: Vec<(String, u64)> = body
+        .split(',')
+        .map(|kv| {
+            let (k, v) = kv.split_once(':').expect("key: value");
+            (
+                k.trim().trim_matches('"').to_string(),
+                v.trim().parse().expect("integer"),
+            )
+        })
+        .collect();
+    serde::Deserialize::deserialize(serde::de::value::MapDeserializer::<
+        _,
+        serde::de::value::Error,
+    >::new(pairs.into_iter()))
+    .expect("valid")
+}
+
+#[test]
+fn two_runs_are_bit_identical() {
+    // Guards determinism: same parameters, same bits (enhanced-determinism, fixed step).
+    let p = SimParams {
+        duration_s: 1.5,
+        n_segments: 8,
+        ..SimParams::default()
+    };
+    let a = sim::simulate(&p).expect("runs");
+    let b = sim::simulate(&p).expect("runs");
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a.com_x_m), bits(&b.com_x_m));
+    for i in 0..p.n_segments {
+        assert_eq!(bits(&a.foot_x_m[i]), bits(&b.foot_x_m[i]));
+        assert_eq!(bits(&a.foot_y_m[i]), bits(&b.foot_y_m[i]));
+        assert_eq!(bits(&a.actuator_length_m[i]), bits(&b.actuator_length_m[i]));
+    }
+    assert_eq!(bits(&a.body.x_m), bits(&b.body.x_m));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn outputs_have_the_documented_shape_and_physics_holds() {
+    // Guards output layout, mass, ground, joint drift and the actuator command of eq. 7-1.
+    let p = SimParams {
+        duration_s: 3.0,
+        ..SimParams::fig31(2)
+    };
+    let run = sim::simulate(&p).expect("runs");
+    let n = run.time_s.len();
+    assert_eq!(n, 301, "100 Hz over 3 s plus t = 0");
+    assert!((run.time_s[n - 1] - 3.0).abs() < 1e-9);
+    for series in [
+        &run.foot_x_m,
+        &run.foot_y_m,
+        &run.actuator_command_m,
+        &run.actuator_length_m,
+        &run.segment_length_m,
+    ] {
+        assert_eq!(series.len(), 12);
+        assert!(series.iter().all(|s| s.len() == n));
+    }
+    assert!(run.foot_contact.iter().all(|s| s.len() == n));
+    // Head first along +x.
+    for i in 0..11 {
+        assert!(run.foot_x_m[i][n - 1] > run.foot_x_m[i + 1][n - 1]);
+    }
+    // Feet never sink more than 3 mm into the ground; touching feet are low.
+    for i in 0..12 {
+        for k in 0..n {
+            let y = run.foot_y_m[i][k];
+            assert!(
+                y > p.foot_radius_m - 0.003,
+                "foot {i} at y = {y} m, t = {}",
+                run.time_s[k]
+            );
+            if run.foot_contact[i][k] {
+                assert!(y < p.foot_radius_m + 0.01, "foot {i} touching at y = {y}");
+            }
+        }
+    }
+    // The mesh holds together: pins stay within 4 mm (bar length 0.24 m).
+    let worst = run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x));
+    assert!(worst < 0.004, "joint drift {worst} m");
+    // After the ramp the command is eq. 7-1.
+    let k = n - 1;
+    assert_eq!(
+        run.actuator_command_m[4][k],
+        sim::eq_7_1_length_m(&p, 4, run.time_s[k])
+    );
+    // Strips: 4 bars of 4 points and 2 springs of 2 points per segment.
+    assert_eq!(run.body.points_per_frame, 12 * (4 * 4 + 2 * 2));
+    assert_eq!(run.body.x_m.len(), n * run.body.points_per_frame);
+    let actuator = run
+        .body
+        .strips
+        .iter()
+        .find(|s| s.kind == StripKind::Actuator && s.segment == 4)
+        .expect("strip");
+    let pts = run.body.strip_points(k, actuator);
+    let len = ((pts[0].0 - pts[1].0).powi(2) + (pts[0].1 - pts[1].1).powi(2)).sqrt();
+    assert!((len - run.actuator_length_m[4][k]).abs() < 1e-12);
+}
+
+/// Fits the analytical model (eq. 3-10) to the feet of a simulated run, like the pipeline
+/// does with robot markers: all feet jointly, velocities by Savitzky-Golay.
+fn fit_run(run: &SimRun, variant: Variant) -> fit::FitResult {
+    let p = &run.params;
+    let i0 = run
+        .time_s
+        .iter()
+        .position(|&t| t >= settle_s(p))
+        .expect("window");
+    let time: Vec<f64> = run.time_s[i0..].to_vec();
+    let x: Vec<Vec<f64>> = run.foot_x_m.iter().map(|x| x[i0..].to_vec()).collect();
+    let v: Vec<Vec<f64>> = x
+        .iter()
+        .map(|x| signal::savgol_derivative(x, &time, 11))
+        .collect();
+    let geometry = p.robot_geometry();
+    let problem = FitProblem {
+        geometry,
+        time_s: &time,
+        markers: (0..p.n_segments)
+            .map(|i| MarkerSeries {
+                phase_rad: geometry.actuator_phase_rad(i),
+                x_m: &x[i],
+                velocity_mps: &v[i],
+            })
+            .collect(),
+        cam_frequency_hz: p.cam_frequency_hz(),
+    };
+    fit::fit(&problem, variant, &FitOptions::default()).expect("fit runs")
+}
+
+#[test]
+fn fig31_one_wave_fastest_three_slowest_within_factor_two() {
+    // Guards Fig. 31 and ch. 10.1: 0.17 > 0.12 > 0.078 body lengths/s for 1, 2, 3 waves
+    // at the same wave speed, each within a factor of 2; and the Fig. 32/33 fits.
+    let thesis = [0.17, 0.12, 0.078];
+    let mut speeds = Vec::new();
+    let mut runs = Vec::new();
+    for waves in 1..=3 {
+        let run = fig31_run(waves, 9.0);
+        let s = run.summary(settle_s(&run.params)).expect("window");
+        println!(
+            "{waves} wave(s): {:.4} BL/s (thesis {}), {:.4} m/s, body {:.3} m, peak strain {:.2} (eq. 6-7 {:.2}), contact {:.2}",
+            s.speed_body_lengths_per_s,
+            thesis[waves - 1],
+            s.mean_speed_mps,
+            s.mean_body_length_m,
+            s.peak_strain,
+            s.predicted_peak_strain,
+            s.contact_fraction
+        );
+        speeds.push(s.speed_body_lengths_per_s);
+        // The measured peak strain stays below the eq. 6-7 prediction (ch. 10.1: 1.8 < 4.2).
+        assert!(s.peak_strain > 0.5 && s.peak_strain < s.predicted_peak_strain);
+        runs.push(run);
+    }
+    assert!(speeds[0] > speeds[1] && speeds[1] > speeds[2], "{speeds:?}");
+    for (got, want) in speeds.iter().zip(thesis) {
+        assert!(
+            *got > want / 2.0 && *got < want * 2.0,
+            "{got} not within a factor of 2 of {want}"
+        );
+    }
+    let mut q = Vec::new();
+    for (i, run) in runs.iter().enumerate() {
+        let both = fit_run(run, Variant::Both);
+        println!(
+            "{} wave(s) fit `both`: Q_strain {:.3}, Q_slip {:.3}, Q_slip/Q_strain {:.3}, rmse {:.4} m, r2 {:.3}, {:?}",
+            i + 1,
+            both.params.q_strain,
+            both.params.q_slip,
+            both.params.q_slip / both.params.q_strain,
+            both.rmse_position_m,
+            both.r2_position,
+            both.status
+        );
+        q.push((both.params.q_strain, both.params.q_slip));
+    }
+    // Fig. 32/33: three waves lose more strain than one (thesis 0.24 < 0.4). The slip
+    // ordering (thesis Q_slip/Q_strain 2 for one wave > 0.92 for three) does not hold here
+    // and is only reported (README).
+    assert!(q.iter().all(|(qs, _)| *qs > 0.0 && *qs <= 1.5));
+    assert!(
+        q[2].0 < q[0].0,
+        "Q_strain 3 waves {} vs 1 wave {}",
+        q[2].0,
+        q[0].0
+    );
+}
