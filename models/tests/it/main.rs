@@ -2,4 +2,5 @@
 
 mod controller;
 mod fit_recovery;
+mod sim;
 mod thesis;
