@@ -5,6 +5,7 @@ mod dialects;
 mod errors;
 mod fuzz;
 mod load;
+mod mcap_files;
 mod roundtrip;
 mod sidecar;
 mod throughput;
