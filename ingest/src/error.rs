@@ -357,6 +357,14 @@ pub enum IngestError {
         /// What is wrong and what was expected.
         message: String,
     },
+    /// A canonical tracks table (Parquet) has the wrong columns or order.
+    #[error("{path}: not a peristalsis tracks table: {message}")]
+    InvalidTable {
+        /// The table file.
+        path: PathBuf,
+        /// What is wrong and what was expected.
+        message: String,
+    },
     /// An MCAP file could not be written.
     #[error("{path}: cannot write MCAP: {message}")]
     McapWrite {
@@ -403,6 +411,7 @@ impl IngestError {
             | Self::McapMessage { path, .. }
             | Self::McapNoMarkers { path, .. }
             | Self::McapTrialRecord { path, .. }
+            | Self::InvalidTable { path, .. }
             | Self::McapWrite { path, .. } => path,
         }
     }

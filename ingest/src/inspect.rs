@@ -256,7 +256,11 @@ impl fmt::Display for InspectReport {
                     } else {
                         "no summary section"
                     },
-                    if info.indexed { "indexed" } else { "not indexed" },
+                    if info.indexed {
+                        "indexed"
+                    } else {
+                        "not indexed"
+                    },
                     info.messages
                 )?;
                 writeln!(

@@ -25,9 +25,11 @@ pub use load::{
     LoadOptions, LoadedTrial, SourceFormat, load_mcap, load_trial, load_trial_with, resolve_meta,
     trial_from_export,
 };
-pub use mcap_io::{McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file};
+pub use mcap_io::{
+    McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file,
+};
 pub use meta::{AxisSign, Calibration, RobotMeta, TrialMeta};
-pub use tracks::Tracks;
+pub use tracks::{Tracks, read_tracks_parquet};
 pub use winanalyze::{
     Dialect, ExtraColumn, ExtraKind, GapToken, LineEnding, Metadata, NameStyle, PointTrack,
     Separator, TimeColumn, TimeUnit, Unit, UnitStyle, WinAnalyzeExport, WriteOptions,

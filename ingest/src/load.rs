@@ -3,11 +3,11 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::IngestError;
-use crate::meta::{AxisSign, TrialMeta};
-use crate::tracks::Tracks;
 use crate::mcap_io::{
     MarkerSchema, McapExport, McapInfo, McapReadOptions, is_mcap_file, read_mcap_file,
 };
+use crate::meta::{AxisSign, TrialMeta};
+use crate::tracks::Tracks;
 use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
 
 /// What kind of export a trial was read from.

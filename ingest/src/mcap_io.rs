@@ -384,11 +384,7 @@ impl<'p> Reader<'p> {
                 if self.channels.contains_key(&c.id) {
                     return Ok(());
                 }
-                let (schema, _) = self
-                    .schemas
-                    .get(&c.schema_id)
-                    .cloned()
-                    .unwrap_or_default();
+                let (schema, _) = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
                 let kind = MarkerSchema::from_name(&schema);
                 let skipped = match kind {
                     None if schema.is_empty() => {
@@ -606,9 +602,8 @@ impl<'p> Reader<'p> {
             header.compression.clone()
         };
         self.compressions.insert(compression);
-        let reader = mcap::read::ChunkReader::new(header, data).map_err(|e| {
-            self.broken(pos, format!("chunk record {chunk_no}"), e.to_string())
-        })?;
+        let reader = mcap::read::ChunkReader::new(header, data)
+            .map_err(|e| self.broken(pos, format!("chunk record {chunk_no}"), e.to_string()))?;
         for (k, record) in reader.enumerate() {
             let record = record.map_err(|e| {
                 self.broken(
@@ -757,9 +752,7 @@ impl<'p> Reader<'p> {
                     index: 0,
                     log_time_ns: 0,
                     offset: 0,
-                    message: format!(
-                        "channel metadata unit `{u}` is not one of `m`, `mm`, `px`"
-                    ),
+                    message: format!("channel metadata unit `{u}` is not one of `m`, `mm`, `px`"),
                 })?,
                 None => Unit::M,
             };
@@ -1264,8 +1257,7 @@ pub fn write_mcap<W: Write + Seek>(
     let units: BTreeSet<Unit> = units.into_iter().flatten().collect();
     if units.contains(&Unit::Px) && units.len() > 1 {
         return Err(err(
-            "the points mix pixels with length units; one MarkerFrame unit cannot hold both"
-                .into(),
+            "the points mix pixels with length units; one MarkerFrame unit cannot hold both".into(),
         ));
     }
     // One unit for every frame: the shared one, else metres.
@@ -1312,8 +1304,8 @@ pub fn write_mcap<W: Write + Seek>(
             McapCompression::Zstd => Some(mcap::Compression::Zstd),
             McapCompression::Lz4 => Some(mcap::Compression::Lz4),
         });
-    let mut writer = mcap::Writer::with_options(output, mcap_options)
-        .map_err(|e| err(e.to_string()))?;
+    let mut writer =
+        mcap::Writer::with_options(output, mcap_options).map_err(|e| err(e.to_string()))?;
     let schema = writer
         .add_schema(
             MARKER_FRAME_SCHEMA,
@@ -1413,18 +1405,26 @@ pub fn write_mcap_file(
     frame_rate_hz: Option<f64>,
     options: &McapWriteOptions,
 ) -> Result<(), IngestError> {
-    let io = |source: std::io::Error| IngestError::Io {
+    let io = |source: std::io::Error| IngestError::McapWrite {
         path: path.to_path_buf(),
-        source,
+        message: source.to_string(),
     };
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    std::fs::create_dir_all(&dir).map_err(io)?;
     let tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
     let file = std::io::BufWriter::new(tmp.reopen().map_err(io)?);
     let mut file = write_mcap(file, path, table, trial_record, frame_rate_hz, options)?;
     file.flush().map_err(io)?;
+    drop(file);
+    // A temporary file is private (0600); give the result the usual permissions.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(0o644)).map_err(io)?;
+    }
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
 }

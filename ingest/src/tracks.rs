@@ -1,6 +1,10 @@
 //! The canonical marker-track table every reader produces.
 
+use std::path::Path;
+
 use polars::prelude::*;
+
+use crate::error::IngestError;
 
 /// Marker tracks of one trial in canonical units, stored wide (marker x frame) for the
 /// numeric stages and exported long (one row per frame and marker) as a polars table.
@@ -66,4 +70,113 @@ impl Tracks {
             ],
         )
     }
+
+    /// Rebuilds tracks from the long table of [`Tracks::to_dataframe`] (e.g. a
+    /// `tracks.parquet`); `path` names the table in errors. Markers keep the order of the
+    /// first frame's rows (head first); a marker absent from a frame is a gap there.
+    pub fn from_dataframe(df: &DataFrame, path: &Path) -> Result<Self, IngestError> {
+        let bad = |message: String| IngestError::InvalidTable {
+            path: path.to_path_buf(),
+            message,
+        };
+        let column = |name: &str, dtype: &DataType| -> Result<Series, IngestError> {
+            let c = df.column(name).map_err(|_| {
+                bad(format!(
+                    "no column `{name}`; expected the columns trial, frame, time_s, marker, x_m, y_m"
+                ))
+            })?;
+            c.as_materialized_series()
+                .cast(dtype)
+                .map_err(|e| bad(format!("column `{name}`: {e}")))
+        };
+        let trial_col = column("trial", &DataType::String)?;
+        let frame_col = column("frame", &DataType::UInt32)?;
+        let time_col = column("time_s", &DataType::Float64)?;
+        let marker_col = column("marker", &DataType::String)?;
+        let x_col = column("x_m", &DataType::Float64)?;
+        let y_col = column("y_m", &DataType::Float64)?;
+        let s = |e: PolarsError| bad(e.to_string());
+        let trials = trial_col.str().map_err(s)?;
+        let frames = frame_col.u32().map_err(s)?;
+        let times = time_col.f64().map_err(s)?;
+        let names = marker_col.str().map_err(s)?;
+        let xs = x_col.f64().map_err(s)?;
+        let ys = y_col.f64().map_err(s)?;
+        let trial = trials.get(0).unwrap_or("trial").to_owned();
+        let mut markers: Vec<String> = Vec::new();
+        let mut index: std::collections::HashMap<String, usize> = Default::default();
+        let mut frame: Vec<u32> = Vec::new();
+        let mut time_s: Vec<f64> = Vec::new();
+        let mut cells: Vec<(usize, usize, Option<f64>, Option<f64>)> = Vec::new();
+        for row in 0..df.height() {
+            let line = row + 1;
+            let f = frames
+                .get(row)
+                .ok_or_else(|| bad(format!("row {line}: `frame` is null")))?;
+            let t = times
+                .get(row)
+                .ok_or_else(|| bad(format!("row {line}: `time_s` is null")))?;
+            let name = names
+                .get(row)
+                .ok_or_else(|| bad(format!("row {line}: `marker` is null")))?;
+            match frame.last() {
+                Some(&last) if last == f => {}
+                Some(&last) if f < last => {
+                    return Err(bad(format!(
+                        "row {line}: frame {f} after frame {last}; expected rows ordered by frame"
+                    )));
+                }
+                _ => {
+                    if let Some(&last_t) = time_s.last()
+                        && t <= last_t
+                    {
+                        return Err(bad(format!(
+                            "row {line}: time_s {t} does not increase over {last_t}"
+                        )));
+                    }
+                    frame.push(f);
+                    time_s.push(t);
+                }
+            }
+            let m = match index.get(name) {
+                Some(&m) => m,
+                None => {
+                    markers.push(name.to_owned());
+                    index.insert(name.to_owned(), markers.len() - 1);
+                    markers.len() - 1
+                }
+            };
+            cells.push((m, frame.len() - 1, xs.get(row), ys.get(row)));
+        }
+        let n = frame.len();
+        let mut x_m = vec![vec![None; n]; markers.len()];
+        let mut y_m = vec![vec![None; n]; markers.len()];
+        for (m, f, x, y) in cells {
+            x_m[m][f] = x.filter(|v| v.is_finite());
+            y_m[m][f] = y.filter(|v| v.is_finite());
+        }
+        Ok(Self {
+            trial,
+            markers,
+            frame,
+            time_s,
+            x_m,
+            y_m,
+        })
+    }
+}
+
+/// Reads a `tracks.parquet` (see [`Tracks::from_dataframe`]).
+pub fn read_tracks_parquet(path: &Path) -> Result<Tracks, IngestError> {
+    let file = std::fs::File::open(path).map_err(|source| IngestError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let df = ParquetReader::new(file)
+        .finish()
+        .map_err(|e| IngestError::InvalidTable {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    Tracks::from_dataframe(&df, path)
 }

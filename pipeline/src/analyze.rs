@@ -370,6 +370,8 @@ impl Analysis {
         json!({
             "trial": self.trial_id(),
             "source": self.trial.source.display().to_string(),
+            "source_format": self.trial.format.name(),
+            "salvaged": self.trial.salvaged,
             "fit_markers": self.fitted_markers.iter().map(|&m| self.derived.markers[m].clone()).collect::<Vec<_>>(),
             "solver": "variable projection: closed-form Q_strain, Q_strain*Q_slip and offsets; cam-phase/floor grid scan then argmin Nelder-Mead multi-start over cam phase, cam frequency and eps_floor",
             "variants": Value::Object(variants),

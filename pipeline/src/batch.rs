@@ -1,6 +1,7 @@
 //! `peristalsis batch`: analyze every trial of an archive, incrementally and in parallel.
 //!
-//! Discovery: every `*.csv` under the archive (hidden folders skipped) is a trial; its
+//! Discovery: every `*.csv` and `*.mcap` under the archive (hidden folders skipped) is a
+//! trial; its
 //! sidecar is `<stem>.toml` or `trial.toml` beside it, layered over every `archive.toml`
 //! from the archive root down to the trial's folder. Each trial's results go to
 //! `<out>/<trial key>/` (key = path below the archive without extension, `/` -> `__`, unless
@@ -97,6 +98,21 @@ pub fn fnv1a(chunks: &[&[u8]]) -> u64 {
 pub fn discover(archive: &Path) -> Result<Vec<TrialInput>, PipelineError> {
     let mut found = Vec::new();
     walk(archive, archive, &mut Vec::new(), &mut found)?;
+    // `t.csv` and `t.mcap` in one folder would share the key `t`: keep the extension then.
+    let mut count: BTreeMap<String, usize> = BTreeMap::new();
+    for t in &found {
+        *count.entry(t.key.clone()).or_default() += 1;
+    }
+    for t in &mut found {
+        if count.get(&t.key).is_some_and(|&n| n > 1) {
+            let ext = t
+                .export
+                .extension()
+                .map(|e| e.to_string_lossy().to_lowercase())
+                .unwrap_or_default();
+            t.key = format!("{}.{ext}", t.key);
+        }
+    }
     found.sort_by(|a, b| a.key.cmp(&b.key));
     Ok(found)
 }
@@ -129,7 +145,7 @@ fn walk(
             walk(root, &path, layers, found)?;
         } else if path
             .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("mcap"))
         {
             let rel = path.strip_prefix(root).unwrap_or(&path).with_extension("");
             let key = rel.to_string_lossy().replace(['/', '\\'], "__");
@@ -355,18 +371,38 @@ fn analyze_one(
             })?;
         layers.push((p.clone(), text));
     }
-    let mut meta = TrialMeta::from_layers(&layers)?;
-    let explicit_id = meta.trial_id.is_some();
-    if !explicit_id {
-        meta.trial_id = Some(input.key.clone());
-    }
-    let raw = read_winanalyze_file(&input.export)?;
-    let trial = peristalsis_ingest::trial_from_export(
-        &raw,
-        &input.export,
-        meta,
-        input.meta_layers.last().cloned(),
-    )?;
+    let trial = if peristalsis_ingest::mcap_io::is_mcap_file(&input.export) {
+        // The file's own `peristalsis.trial` record sits between the archive defaults and
+        // the trial's sidecar.
+        let own = input
+            .meta_layers
+            .last()
+            .filter(|p| p.file_name().is_some_and(|n| n != ARCHIVE_TOML))
+            .is_some();
+        let sidecar = if own { layers.pop() } else { None };
+        let (mut trial, _) = peristalsis_ingest::load_mcap(
+            &input.export,
+            layers,
+            sidecar,
+            &peristalsis_ingest::LoadOptions::default(),
+        )?;
+        if trial.meta.trial_id.is_none() {
+            trial.tracks.trial = input.key.clone();
+        }
+        trial
+    } else {
+        let mut meta = TrialMeta::from_layers(&layers)?;
+        if meta.trial_id.is_none() {
+            meta.trial_id = Some(input.key.clone());
+        }
+        let raw = read_winanalyze_file(&input.export)?;
+        peristalsis_ingest::trial_from_export(
+            &raw,
+            &input.export,
+            meta,
+            input.meta_layers.last().cloned(),
+        )?
+    };
     let id = trial.tracks.trial.clone();
     // Two trials must not share an output folder (a sidecar's `trial_id` may repeat).
     if let Ok(mut claimed) = claims.lock() {

@@ -32,8 +32,11 @@ Writes <out>/<trial>/{tracks.parquet, derived.parquet, fit.json, summary.md, <tr
 Exit codes: 0 ok, 1 analysis failed, 2 bad input or usage."
     )]
     Analyze(AnalyzeArgs),
-    /// Show what the reader sees in an export: dialect, markers, frames, rate, units, gaps.
-    #[command(after_help = "Example:\n  peristalsis inspect fixtures/p2-comma-decimal/trial.csv")]
+    /// Show what the reader sees in an export: dialect or MCAP layout and channels (with the
+    /// skipped ones), markers, frames, rate, units, gaps.
+    #[command(
+        after_help = "Examples:\n  peristalsis inspect fixtures/p2-comma-decimal/trial.csv\n  peristalsis inspect fixtures/mcap-python/point3_per_marker.mcap"
+    )]
     Inspect(InspectArgs),
     /// Analyze every trial of an archive, in parallel and incrementally.
     #[command(
@@ -45,6 +48,13 @@ Exit codes: 0 all trials ok, 1 some trial failed (listed at the end), 2 bad usag
     /// Batch summaries: `merge` joins shard outputs into one summary.
     #[command(subcommand)]
     Summary(SummaryCommand),
+    /// Convert between WINanalyze CSV, MCAP and the canonical tracks Parquet.
+    #[command(
+        after_help = "Examples:\n  peristalsis convert fixtures/p2-semicolon-mm/trial.csv --to mcap --out /tmp/trial.mcap\n  peristalsis convert /tmp/trial.mcap --to csv --out /tmp/back.csv   # writes back.toml too\n  peristalsis convert /tmp/trial.mcap --to parquet --out /tmp/tracks.parquet\n\n\
+CSV <-> MCAP keeps the raw table and the trial metadata (sidecar <-> `peristalsis.trial` record),\n\
+so the calibrated tracks are unchanged. Parquet is the calibrated canonical table."
+    )]
+    Convert(crate::convert::ConvertArgs),
     /// Write a synthetic trial (export + sidecar + ground truth) from a known model.
     #[command(
         after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
@@ -80,7 +90,7 @@ impl From<VariantArg> for Variant {
 /// `peristalsis analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// The export to analyze (WINanalyze CSV).
+    /// The export to analyze: a WINanalyze CSV or an MCAP recording (detected by content).
     pub export: PathBuf,
     /// Trial metadata; default: `<export stem>.toml` beside the export, else `trial.toml`
     /// in its folder, else the thesis' Table 1 defaults.
@@ -102,13 +112,17 @@ pub struct AnalyzeArgs {
     /// Print the fit results as JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// For a damaged MCAP file: analyze the messages before the damage and mark the trial
+    /// as salvaged (in the warnings, `fit.json` and the summary).
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 /// `peristalsis batch`.
 #[derive(Debug, Args)]
 pub struct BatchArgs {
-    /// Archive folder: every `*.csv` below it is a trial (hidden folders are skipped); an
-    /// `archive.toml` at any level gives sidecar defaults for the trials below it.
+    /// Archive folder: every `*.csv` and `*.mcap` below it is a trial (hidden folders are
+    /// skipped); an `archive.toml` at any level gives sidecar defaults for the trials below it.
     pub archive: PathBuf,
     /// Output folder.
     #[arg(long)]
@@ -155,6 +169,9 @@ pub struct InspectArgs {
     /// Trial metadata (as for `analyze`).
     #[arg(long, value_name = "TOML")]
     pub meta: Option<PathBuf>,
+    /// For a damaged MCAP file: show what was read before the damage.
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 /// Sets up `tracing` on stderr.
@@ -193,6 +210,13 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => run_analyze(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
+        Command::Convert(args) => {
+            let written = crate::convert::run(&args)?;
+            for path in written {
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
         Command::Batch(args) => run_batch(&args),
         Command::Summary(SummaryCommand::Merge { dirs, out }) => {
             let rows = crate::batch::merge_summaries(&dirs, &out)?;
@@ -220,7 +244,14 @@ fn run_analyze(args: &AnalyzeArgs) -> anyhow::Result<()> {
     }
     options.write_rrd = !args.no_rrd;
     let started = std::time::Instant::now();
-    let analysis = analyze::analyze(&args.export, args.meta.as_deref(), &options)?;
+    let trial = peristalsis_ingest::load_trial_with(
+        &args.export,
+        args.meta.as_deref(),
+        &peristalsis_ingest::LoadOptions {
+            salvage: args.salvage,
+        },
+    )?;
+    let analysis = analyze::analyze_loaded(trial, &options)?;
     let dir = analysis.write(&args.out, &options)?;
     tracing::info!(elapsed_ms = started.elapsed().as_millis() as u64, dir = %dir.display(), "analyzed");
     if args.json {
@@ -332,7 +363,13 @@ fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
 }
 
 fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {
-    let report = peristalsis_ingest::inspect(&args.export, args.meta.as_deref())?;
+    let report = peristalsis_ingest::inspect::inspect_with(
+        &args.export,
+        args.meta.as_deref(),
+        &peristalsis_ingest::LoadOptions {
+            salvage: args.salvage,
+        },
+    )?;
     print!("{report}");
     Ok(())
 }

@@ -6,6 +6,7 @@
 pub mod analyze;
 pub mod batch;
 pub mod cli;
+pub mod convert;
 pub mod derive;
 pub mod error;
 pub mod output;

@@ -55,7 +55,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
 
 /// Gives a temporary file or folder the permissions of one made by `File::create` /
 /// `create_dir` under a usual umask.
-fn set_public(path: &Path, mode: u32) -> std::io::Result<()> {
+pub(crate) fn set_public(path: &Path, mode: u32) -> std::io::Result<()> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt as _;

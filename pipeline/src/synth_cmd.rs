@@ -48,13 +48,26 @@ pub enum NameStyleArg {
     Dot,
 }
 
+/// File format of a synthetic trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SynthFormat {
+    /// WINanalyze CSV plus a `<stem>.toml` sidecar.
+    Csv,
+    /// MCAP (`peristalsis.MarkerFrame`, zstd chunks) with the metadata inside as the
+    /// `peristalsis.trial` record; no sidecar.
+    Mcap,
+}
+
 /// `peristalsis synth`.
 #[derive(Debug, Args)]
 pub struct SynthArgs {
-    /// Export to write (`.csv`); the sidecar goes to `<stem>.toml`, the ground truth and the
-    /// command line to `<stem>.truth.json`.
+    /// Export to write (`.csv` or `.mcap`); a CSV's sidecar goes to `<stem>.toml`, the
+    /// ground truth and the command line to `<stem>.truth.json`.
     #[arg(long)]
     pub out: PathBuf,
+    /// File format (default: from the extension of `--out`, CSV unless `.mcap`).
+    #[arg(long, value_enum)]
+    pub format: Option<SynthFormat>,
     /// Sidecar whose robot geometry and calibration the synthetic trial uses (default: the
     /// thesis' Table 1 robot). Its marker list, frame rate and calibration are ignored.
     #[arg(long, value_name = "TOML")]
@@ -239,15 +252,55 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         },
         ..WriteOptions::default()
     };
-    let bytes = write_winanalyze(&export, &options);
+    let format = args.format.unwrap_or_else(|| {
+        if args
+            .out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+        {
+            SynthFormat::Mcap
+        } else {
+            SynthFormat::Csv
+        }
+    });
     let sidecar = toml::to_string_pretty(&meta).context("serialising the sidecar")?;
     let command: Vec<String> = std::env::args().collect();
     let truth = serde_json::json!({
         "truth": trial.truth,
         "command": shell_words(&command),
     });
-    write_atomic(&args.out, &bytes)?;
-    write_atomic(&args.out.with_extension("toml"), sidecar.as_bytes())?;
+    match format {
+        SynthFormat::Csv => {
+            let bytes = write_winanalyze(&export, &options);
+            write_atomic(&args.out, &bytes)?;
+            write_atomic(&args.out.with_extension("toml"), sidecar.as_bytes())?;
+        }
+        SynthFormat::Mcap => {
+            if args.separator != SeparatorArg::Semicolon
+                || args.decimal_comma
+                || args.unit_row
+                || args.bom
+                || args.crlf
+                || args.name_style != NameStyleArg::Space
+            {
+                return Err(crate::PipelineError::Usage(
+                    "--separator, --decimal-comma, --unit-row, --bom, --crlf and --name-style \
+                     describe CSV text and do not apply to --format mcap"
+                        .into(),
+                )
+                .into());
+            }
+            let table: toml::Table = toml::from_str(&sidecar).context("sidecar as a table")?;
+            let record = peristalsis_ingest::mcap_io::toml_to_record(&table);
+            peristalsis_ingest::write_mcap_file(
+                &args.out,
+                &export,
+                Some(&record),
+                Some(args.fps),
+                &peristalsis_ingest::McapWriteOptions::default(),
+            )?;
+        }
+    }
     write_atomic(
         &args.out.with_extension("truth.json"),
         serde_json::to_string_pretty(&truth)

@@ -21,7 +21,8 @@ use proptest::prelude::*;
 use crate::common::{blank_dialect, write_file};
 
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    // Run-time value: a test binary may be reused from another checkout (shared target dir).
+    PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("run by cargo test")).join("..")
 }
 
 fn default_fixture() -> PathBuf {
@@ -111,9 +112,16 @@ fn csv_to_mcap_to_tracks_equals_csv_to_tracks() {
         let SourceFormat::Mcap(info) = &via.format else {
             panic!("not read as MCAP")
         };
-        assert_eq!(info.marker_schema.map(|s| s.name()), Some(MARKER_FRAME_SCHEMA));
+        assert_eq!(
+            info.marker_schema.map(|s| s.name()),
+            Some(MARKER_FRAME_SCHEMA)
+        );
         assert!(info.has_summary, "layout {name}: summary section");
-        assert!(info.metadata_records.iter().any(|r| r == "peristalsis.trial"));
+        assert!(
+            info.metadata_records
+                .iter()
+                .any(|r| r == "peristalsis.trial")
+        );
         match name {
             "unchunked" => assert_eq!(info.chunks, 0),
             _ => assert!(info.chunks > 1, "layout {name}: {} chunks", info.chunks),
@@ -149,9 +157,19 @@ fn sidecar_overrides_trial_record() {
     let mut record = BTreeMap::new();
     record.insert("trial_id".to_string(), "\"from-record\"".to_string());
     record.insert("robot.motor_rpm".to_string(), "50.0".to_string());
-    record.insert("robot.segment_rest_length_m".to_string(), "0.0275".to_string());
+    record.insert(
+        "robot.segment_rest_length_m".to_string(),
+        "0.0275".to_string(),
+    );
     let mcap = dir.path().join("t.mcap");
-    write_mcap_file(&mcap, &raw, Some(&record), None, &McapWriteOptions::default()).unwrap();
+    write_mcap_file(
+        &mcap,
+        &raw,
+        Some(&record),
+        None,
+        &McapWriteOptions::default(),
+    )
+    .unwrap();
     let only_record = load_trial(&mcap, None).unwrap();
     assert_eq!(only_record.tracks.trial, "from-record");
     assert_eq!(only_record.meta.robot.motor_rpm, 50.0);
@@ -242,12 +260,20 @@ fn truncated_file_error_and_salvage() {
         assert!(n > 100 && n < 2000, "{name}: {n} frames kept");
         assert!(salvaged.info.salvaged.is_some());
         assert!(
-            salvaged.table.warnings.iter().any(|w| w.starts_with("salvaged")),
+            salvaged
+                .table
+                .warnings
+                .iter()
+                .any(|w| w.starts_with("salvaged")),
             "{name}"
         );
         // What is kept is exactly the first frames.
         let full = small_table(2000);
-        assert_eq!(salvaged.table.points[0].x[..], full.points[0].x[..n], "{name}");
+        assert_eq!(
+            salvaged.table.points[0].x[..],
+            full.points[0].x[..n],
+            "{name}"
+        );
     }
 }
 
@@ -408,7 +434,10 @@ fn pixels_need_calibration() {
     let path = dir.path().join("px.mcap");
     write_mcap_file(&path, &table, None, None, &McapWriteOptions::default()).unwrap();
     let err = load_trial(&path, None).unwrap_err();
-    assert!(matches!(err, IngestError::PixelsWithoutCalibration { .. }), "{err}");
+    assert!(
+        matches!(err, IngestError::PixelsWithoutCalibration { .. }),
+        "{err}"
+    );
     write_file(
         dir.path(),
         "px.toml",
@@ -422,7 +451,11 @@ fn pixels_need_calibration() {
 #[test]
 fn load_with_salvage_marks_trial() {
     let dir = tempfile::tempdir().unwrap();
-    let bytes = to_bytes(&small_table(3000), None, &McapWriteOptions::default());
+    let options = McapWriteOptions {
+        chunk_size_bytes: 16 * 1024,
+        ..McapWriteOptions::default()
+    };
+    let bytes = to_bytes(&small_table(3000), None, &options);
     let path = write_file(dir.path(), "cut.mcap", &bytes[..bytes.len() / 2]);
     let err = load_trial(&path, None).unwrap_err();
     assert!(err.to_string().contains("cut.mcap"), "{err}");
@@ -455,14 +488,31 @@ fn check_against_expected(name: &str) -> mcap_io::McapExport {
         &std::fs::read_to_string(python_fixture(&format!("{name}.expected.json"))).unwrap(),
     )
     .unwrap();
-    let export = read_mcap_file(&path, &McapReadOptions::default()).unwrap();
+    // PointsAnnotation points are anonymous; the sidecar names them.
+    let sidecar = path.with_extension("toml");
+    let marker_names = sidecar.is_file().then(|| {
+        let meta = peristalsis_ingest::TrialMeta::from_file(&sidecar).unwrap();
+        meta.markers.unwrap()
+    });
+    let export = read_mcap_file(
+        &path,
+        &McapReadOptions {
+            salvage: false,
+            marker_names,
+        },
+    )
+    .unwrap();
     let t = &export.table;
     let names: Vec<&str> = t.points.iter().map(|p| p.name.as_str()).collect();
     assert_eq!(names, expected.markers, "{name}");
     assert_eq!(t.frame, expected.frame, "{name}");
     assert_eq!(t.time.as_ref().unwrap().values, expected.time_s, "{name}");
     for (k, p) in t.points.iter().enumerate() {
-        assert_eq!(p.unit.map(Unit::as_str), Some(expected.unit.as_str()), "{name}");
+        assert_eq!(
+            p.unit.map(Unit::as_str),
+            Some(expected.unit.as_str()),
+            "{name}"
+        );
         assert_eq!(p.x, expected.x[k], "{name} x of {}", p.name);
         assert_eq!(p.y, expected.y[k], "{name} y of {}", p.name);
     }
@@ -476,7 +526,11 @@ fn python_marker_frame_layouts() {
     for layout in ["unchunked", "chunked", "zstd", "lz4"] {
         let export = check_against_expected(&format!("marker_frame_{layout}"));
         assert!(export.trial_record.is_some(), "{layout}: trial record");
-        let t = load_trial(&python_fixture(&format!("marker_frame_{layout}.mcap")), None).unwrap();
+        let t = load_trial(
+            &python_fixture(&format!("marker_frame_{layout}.mcap")),
+            None,
+        )
+        .unwrap();
         assert_eq!(t.tracks.trial, "py-marker-frame");
         assert_eq!(t.meta.robot.segment_rest_length_m, Some(0.0275));
     }
@@ -509,10 +563,16 @@ fn python_points_annotation() {
 // Guards the error for a Python-written file without marker channels.
 #[test]
 fn python_no_markers() {
-    let err = read_mcap_file(&python_fixture("no_markers.mcap"), &McapReadOptions::default())
-        .unwrap_err();
+    let err = read_mcap_file(
+        &python_fixture("no_markers.mcap"),
+        &McapReadOptions::default(),
+    )
+    .unwrap_err();
     assert!(matches!(err, IngestError::McapNoMarkers { .. }), "{err}");
-    assert!(err.to_string().contains("diagnostic_msgs/DiagnosticArray"), "{err}");
+    assert!(
+        err.to_string().contains("diagnostic_msgs/DiagnosticArray"),
+        "{err}"
+    );
 }
 
 // ------------------------------------------------------------------------------------------
@@ -580,9 +640,12 @@ proptest! {
             .iter()
             .filter(|p| p.x.iter().chain(&p.y).any(Option::is_some))
             .collect();
+        // Points come in order of first appearance in the message stream.
         prop_assert_eq!(back.table.points.len(), present.len());
-        for (a, b) in back.table.points.iter().zip(present) {
-            prop_assert_eq!(&a.name, &b.name);
+        for b in present {
+            let a = back.table.points.iter().find(|a| a.name == b.name);
+            prop_assert!(a.is_some(), "{} missing", b.name);
+            let a = a.unwrap();
             prop_assert_eq!(&a.x, &b.x);
             prop_assert_eq!(&a.y, &b.y);
         }

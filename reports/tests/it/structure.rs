@@ -13,7 +13,8 @@ use crate::common::{self, check_balanced, structure};
 fn snapshot(name: &str, html: &str) {
     check_balanced(html).unwrap_or_else(|e| panic!("{name}: unbalanced HTML: {e}"));
     let got = structure(html);
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // Run-time value: the binary may have been compiled in another checkout.
+    let path = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("run by cargo test"))
         .join("tests/it/snapshots")
         .join(format!("{name}.txt"));
     if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {

@@ -4,4 +4,5 @@ mod analyze;
 mod batch;
 mod fixtures;
 mod malformed;
+mod mcap;
 mod rrd;

@@ -1,0 +1,350 @@
+//! `peristalsis convert`: WINanalyze CSV, MCAP and canonical tracks Parquet into each other.
+//!
+//! * CSV and MCAP carry the raw marker table in file units plus the trial metadata (the
+//!   sidecar beside a CSV, the `peristalsis.trial` record inside an MCAP), so converting
+//!   between them loses nothing: the calibrated tracks of the result equal those of the
+//!   input (tested). Timestamps are integer nanoseconds in MCAP.
+//! * Parquet is the canonical `tracks.parquet` table (metres, +x forward, head first).
+//!   Converting to it applies the calibration; converting from it writes metres with an
+//!   identity calibration and the marker order in the metadata, so the tracks read back
+//!   unchanged.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use peristalsis_ingest::mcap_io::{self, toml_to_record};
+use peristalsis_ingest::winanalyze::{
+    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    WinAnalyzeExport, WriteOptions, write_winanalyze,
+};
+use peristalsis_ingest::{
+    LoadOptions, McapCompression, McapWriteOptions, Tracks, TrialMeta, read_tracks_parquet,
+};
+
+use crate::error::PipelineError;
+use crate::output::{self, write_atomic};
+
+/// Output format of `convert`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// MCAP with `peristalsis.MarkerFrame` messages, chunks and a summary section.
+    Mcap,
+    /// WINanalyze CSV (semicolon, decimal point, units in brackets) plus a `.toml` sidecar.
+    Csv,
+    /// The canonical tracks table (`tracks.parquet`: metres, head first).
+    Parquet,
+}
+
+impl Format {
+    fn extension(self) -> &'static str {
+        match self {
+            Self::Mcap => "mcap",
+            Self::Csv => "csv",
+            Self::Parquet => "parquet",
+        }
+    }
+}
+
+/// `peristalsis convert`.
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The input: a WINanalyze CSV export, an MCAP recording or a `tracks.parquet`.
+    pub input: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum)]
+    pub to: Format,
+    /// Output file (default: the input's path with the new extension).
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Trial metadata of the input (as for `analyze`; default: the sidecar beside it).
+    #[arg(long, value_name = "TOML")]
+    pub meta: Option<PathBuf>,
+    /// MCAP chunk compression.
+    #[arg(long, value_name = "zstd|lz4|none", default_value = "zstd")]
+    pub mcap_compression: McapCompression,
+    /// Write MCAP messages without chunks (and without indexes).
+    #[arg(long)]
+    pub mcap_unchunked: bool,
+    /// For a damaged MCAP input: convert the messages before the damage.
+    #[arg(long)]
+    pub salvage: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// What the input holds: the raw table (file units) and the metadata as a record.
+struct Source {
+    table: WinAnalyzeExport,
+    /// Trial metadata in record form (dotted keys, TOML values).
+    record: BTreeMap<String, String>,
+    /// Trial id (for the record when none is set).
+    trial_id: String,
+}
+
+fn input_kind(path: &Path) -> &'static str {
+    if mcap_io::is_mcap_file(path) {
+        "mcap"
+    } else if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
+    {
+        "parquet"
+    } else {
+        "csv"
+    }
+}
+
+fn read_text(path: &Path) -> Result<String, PipelineError> {
+    std::fs::read_to_string(path).map_err(|source| {
+        peristalsis_ingest::IngestError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+        .into()
+    })
+}
+
+fn toml_record(path: &Path, text: &str) -> Result<BTreeMap<String, String>, PipelineError> {
+    // Validate as a sidecar first so errors name the file and the key.
+    TrialMeta::from_toml_str(text, path)?;
+    let table: toml::Table = toml::from_str(text).map_err(|e| {
+        PipelineError::Ingest(peristalsis_ingest::IngestError::Sidecar {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    })?;
+    Ok(toml_to_record(&table))
+}
+
+fn sidecar_of(input: &Path, meta: Option<&Path>) -> Option<PathBuf> {
+    meta.map(Path::to_path_buf)
+        .or_else(|| TrialMeta::sidecar_for(input))
+}
+
+/// The canonical tracks as a metre table with an identity calibration.
+fn table_from_tracks(tracks: &Tracks) -> WinAnalyzeExport {
+    WinAnalyzeExport {
+        dialect: Dialect {
+            separator: Separator::Semicolon,
+            decimal_comma: false,
+            bom: false,
+            line_ending: LineEnding::Lf,
+            unit: Some(Unit::M),
+            unit_row: false,
+            header_line: 0,
+            header: Vec::new(),
+            metadata: Metadata::default(),
+        },
+        time: Some(TimeColumn {
+            unit: TimeUnit::S,
+            values: tracks.time_s.clone(),
+        }),
+        frame: Some(tracks.frame.clone()),
+        points: tracks
+            .markers
+            .iter()
+            .zip(tracks.x_m.iter().zip(&tracks.y_m))
+            .map(|(name, (x, y))| PointTrack {
+                name: name.clone(),
+                unit: Some(Unit::M),
+                x: x.clone(),
+                y: y.clone(),
+            })
+            .collect(),
+        extras: Vec::new(),
+        row_lines: Vec::new(),
+        warnings: Vec::new(),
+    }
+}
+
+fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
+    let input = &args.input;
+    let sidecar = sidecar_of(input, args.meta.as_deref());
+    match input_kind(input) {
+        "mcap" => {
+            let sidecar_layer = match &sidecar {
+                Some(p) => Some((p.clone(), read_text(p)?)),
+                None => None,
+            };
+            let (trial, raw) = peristalsis_ingest::load_mcap(
+                input,
+                Vec::new(),
+                sidecar_layer.clone(),
+                &LoadOptions {
+                    salvage: args.salvage,
+                },
+            )?;
+            let mut record = raw.trial_record.clone().unwrap_or_default();
+            if let Some((path, text)) = &sidecar_layer {
+                record.extend(toml_record(path, text)?);
+            }
+            Ok(Source {
+                table: raw.table,
+                record,
+                trial_id: trial.tracks.trial,
+            })
+        }
+        "parquet" => {
+            let tracks = read_tracks_parquet(input)?;
+            let mut record = match &sidecar {
+                Some(p) => toml_record(p, &read_text(p)?)?,
+                None => BTreeMap::new(),
+            };
+            // The table is already calibrated: metres, +x forward, head first.
+            for key in [
+                "calibration.metres_per_unit",
+                "calibration.origin_x",
+                "calibration.origin_y",
+            ] {
+                record.remove(key);
+            }
+            record.insert("calibration.x_sign".into(), "\"+1\"".into());
+            record.insert("calibration.y_sign".into(), "1.0".into());
+            let names = toml::Value::Array(
+                tracks
+                    .markers
+                    .iter()
+                    .map(|m| toml::Value::String(m.clone()))
+                    .collect(),
+            );
+            record.insert("markers".into(), names.to_string());
+            Ok(Source {
+                table: table_from_tracks(&tracks),
+                record,
+                trial_id: tracks.trial,
+            })
+        }
+        _ => {
+            let table = peristalsis_ingest::read_winanalyze_file(input)?;
+            let (meta, meta_source) =
+                peristalsis_ingest::resolve_meta(input, args.meta.as_deref())?;
+            let record = match &meta_source {
+                Some(p) => toml_record(p, &read_text(p)?)?,
+                None => BTreeMap::new(),
+            };
+            let trial_id = meta.trial_id.clone().unwrap_or_else(|| stem(input));
+            Ok(Source {
+                table,
+                record,
+                trial_id,
+            })
+        }
+    }
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| "trial".to_owned(), |s| s.to_string_lossy().into_owned())
+}
+
+fn refuse_existing(path: &Path, force: bool) -> Result<(), PipelineError> {
+    if path.exists() && !force {
+        return Err(PipelineError::Usage(format!(
+            "{}: exists; pass --force to overwrite",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Runs `peristalsis convert`; returns the files written.
+pub fn run(args: &ConvertArgs) -> Result<Vec<PathBuf>, PipelineError> {
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.input.with_extension(args.to.extension()));
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same(&out, &args.input) {
+        return Err(PipelineError::Usage(format!(
+            "{}: the output would overwrite the input; pass --out",
+            out.display()
+        )));
+    }
+    refuse_existing(&out, args.force)?;
+    let mut written = vec![out.clone()];
+    match args.to {
+        Format::Parquet => {
+            let tracks = if input_kind(&args.input) == "parquet" {
+                read_tracks_parquet(&args.input)?
+            } else {
+                peristalsis_ingest::load_trial_with(
+                    &args.input,
+                    args.meta.as_deref(),
+                    &LoadOptions {
+                        salvage: args.salvage,
+                    },
+                )?
+                .tracks
+            };
+            let mut df = tracks
+                .to_dataframe()
+                .map_err(|e| output::polars_err(&out, e))?;
+            let tmp = tempfile::NamedTempFile::new_in(parent(&out)).map_err(|e| {
+                PipelineError::Output {
+                    path: out.clone(),
+                    message: e.to_string(),
+                }
+            })?;
+            output::write_parquet(tmp.path(), &mut df)?;
+            output::set_public(tmp.path(), 0o644).map_err(|e| PipelineError::Output {
+                path: out.clone(),
+                message: e.to_string(),
+            })?;
+            tmp.persist(&out).map_err(|e| PipelineError::Output {
+                path: out.clone(),
+                message: e.error.to_string(),
+            })?;
+        }
+        Format::Mcap => {
+            let source = read_source(args)?;
+            let mut record = source.record;
+            record
+                .entry("trial_id".into())
+                .or_insert_with(|| toml::Value::String(source.trial_id.clone()).to_string());
+            let options = McapWriteOptions {
+                compression: args.mcap_compression,
+                chunked: !args.mcap_unchunked,
+                ..McapWriteOptions::default()
+            };
+            peristalsis_ingest::write_mcap_file(
+                &out,
+                &source.table,
+                Some(&record),
+                None,
+                &options,
+            )?;
+        }
+        Format::Csv => {
+            let source = read_source(args)?;
+            let sidecar = out.with_extension("toml");
+            if !source.record.is_empty() {
+                refuse_existing(&sidecar, args.force)?;
+            }
+            let bytes = write_winanalyze(&source.table, &WriteOptions::default());
+            write_atomic(&out, &bytes)?;
+            if !source.record.is_empty() {
+                let text = mcap_io::record_to_toml(&source.record, &args.input)?;
+                // Normalise dotted keys into tables, as a hand-written sidecar would be.
+                let table: toml::Table = toml::from_str(&text).map_err(|e| {
+                    PipelineError::Usage(format!("{}: trial metadata: {e}", args.input.display()))
+                })?;
+                let pretty = toml::to_string_pretty(&table)
+                    .map_err(|e| PipelineError::Usage(format!("trial metadata: {e}")))?;
+                write_atomic(&sidecar, pretty.as_bytes())?;
+                written.push(sidecar);
+            }
+        }
+    }
+    Ok(written)
+}
+
+fn parent(path: &Path) -> PathBuf {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
