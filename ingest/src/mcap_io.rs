@@ -71,6 +71,8 @@ pub const MARKER_TOPIC: &str = "/markers";
 
 const MAGIC_LEN: u64 = 8;
 const READ_BLOCK: usize = 256 * 1024;
+/// Largest chunk the reader decompresses (a corrupt size field must not allocate the moon).
+const MAX_CHUNK_BYTES: usize = 1 << 30;
 
 /// Settings of [`read_mcap`].
 #[derive(Debug, Clone, Default)]
@@ -320,6 +322,18 @@ struct Reader<'p> {
     marker_messages: u64,
     compressions: BTreeSet<String>,
     in_summary: bool,
+    /// Decompressed records of the current chunk, reused across chunks.
+    chunk_buffer: Vec<u8>,
+    zstd: Option<ZstdDecoder>,
+}
+
+/// A reusable zstd context (the crate's type has no `Debug`).
+struct ZstdDecoder(zstd::bulk::Decompressor<'static>);
+
+impl std::fmt::Debug for ZstdDecoder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ZstdDecoder")
+    }
 }
 
 /// Where a record sits, for errors.
@@ -346,6 +360,8 @@ impl<'p> Reader<'p> {
             marker_messages: 0,
             compressions: BTreeSet::new(),
             in_summary: false,
+            chunk_buffer: Vec::new(),
+            zstd: None,
         }
     }
 
@@ -478,8 +494,14 @@ impl<'p> Reader<'p> {
         };
         match kind {
             MarkerSchema::MarkerFrame => {
-                let msg: MarkerFrameMsg<'_> = serde_json::from_slice(data)
-                    .map_err(|e| fail(self, format!("{e}; expected a {MARKER_FRAME_SCHEMA}")))?;
+                // The fast path reads the canonical shape; anything else (escapes, extra
+                // keys, errors) goes through serde_json, which also words the errors.
+                let msg: MarkerFrameMsg<'_> = match fast::marker_frame(data) {
+                    Some(msg) => msg,
+                    None => serde_json::from_slice(data).map_err(|e| {
+                        fail(self, format!("{e}; expected a {MARKER_FRAME_SCHEMA}"))
+                    })?,
+                };
                 let ns = msg.timestamp.ns().map_err(|e| fail(self, e))?;
                 let unit = parse_frame_unit(&msg.unit).ok_or_else(|| {
                     fail(
@@ -502,7 +524,11 @@ impl<'p> Reader<'p> {
                 }
                 let first_mark = self.marker_frames.marks.len();
                 for (k, m) in msg.markers.iter().enumerate() {
-                    let name_id = self.name_id(&m.name);
+                    // Markers usually come in the same order every frame.
+                    let name_id = match self.names.get(k) {
+                        Some(known) if *known == m.name => k as u32,
+                        _ => self.name_id(&m.name),
+                    };
                     let dup = self.marker_frames.marks[first_mark..]
                         .iter()
                         .any(|(n, _, _)| *n == name_id);
@@ -588,7 +614,8 @@ impl<'p> Reader<'p> {
         Ok(())
     }
 
-    /// Reads the records inside one chunk.
+    /// Reads the records inside one chunk: decompressed into a reused buffer, CRC checked,
+    /// then parsed in place (the `mcap` crate's chunk reader copies every record).
     fn chunk(
         &mut self,
         header: mcap::records::ChunkHeader,
@@ -596,23 +623,147 @@ impl<'p> Reader<'p> {
         pos: Position,
         chunk_no: u64,
     ) -> Result<(), IngestError> {
+        let what = || format!("chunk record {chunk_no}");
         let compression = if header.compression.is_empty() {
             "none".to_owned()
         } else {
             header.compression.clone()
         };
-        self.compressions.insert(compression);
-        let reader = mcap::read::ChunkReader::new(header, data)
-            .map_err(|e| self.broken(pos, format!("chunk record {chunk_no}"), e.to_string()))?;
-        for (k, record) in reader.enumerate() {
-            let record = record.map_err(|e| {
+        self.compressions.insert(compression.clone());
+        let size = usize::try_from(header.uncompressed_size)
+            .ok()
+            .filter(|&n| n <= MAX_CHUNK_BYTES)
+            .ok_or_else(|| {
                 self.broken(
                     pos,
-                    format!("record {} inside chunk record {chunk_no}", k + 1),
+                    what(),
+                    format!(
+                        "uncompressed size {} bytes exceeds the limit of {MAX_CHUNK_BYTES}",
+                        header.uncompressed_size
+                    ),
+                )
+            })?;
+        let mut buffer = std::mem::take(&mut self.chunk_buffer);
+        let result = self.decompress(&compression, data, size, &mut buffer);
+        let body: &[u8] = match result {
+            Ok(true) => &buffer,
+            Ok(false) => data,
+            Err(message) => {
+                self.chunk_buffer = buffer;
+                return Err(self.broken(pos, what(), message));
+            }
+        };
+        let outcome = self.chunk_records(body, &header, pos, chunk_no);
+        self.chunk_buffer = buffer;
+        outcome
+    }
+
+    /// Decompresses into `buffer`; `Ok(false)` means the data is not compressed.
+    fn decompress(
+        &mut self,
+        compression: &str,
+        data: &[u8],
+        size: usize,
+        buffer: &mut Vec<u8>,
+    ) -> Result<bool, String> {
+        buffer.clear();
+        match compression {
+            "none" => return Ok(false),
+            "zstd" => {
+                buffer.reserve(size);
+                let decoder = match &mut self.zstd {
+                    Some(d) => d,
+                    None => self.zstd.insert(ZstdDecoder(
+                        zstd::bulk::Decompressor::new().map_err(|e| e.to_string())?,
+                    )),
+                };
+                decoder
+                    .0
+                    .decompress_to_buffer(data, buffer)
+                    .map_err(|e| format!("zstd: {e}"))?;
+            }
+            "lz4" => {
+                buffer.reserve(size);
+                let mut decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+                decoder
+                    .read_to_end(buffer)
+                    .map_err(|e| format!("lz4: {e}"))?;
+            }
+            other => {
+                return Err(format!(
+                    "unsupported chunk compression `{other}`; expected zstd, lz4 or none"
+                ));
+            }
+        }
+        if buffer.len() != size {
+            return Err(format!(
+                "decompressed to {} bytes, the chunk header says {size}",
+                buffer.len()
+            ));
+        }
+        Ok(true)
+    }
+
+    fn chunk_records(
+        &mut self,
+        body: &[u8],
+        header: &mcap::records::ChunkHeader,
+        pos: Position,
+        chunk_no: u64,
+    ) -> Result<(), IngestError> {
+        if body.len() as u64 != header.uncompressed_size {
+            return Err(self.broken(
+                pos,
+                format!("chunk record {chunk_no}"),
+                format!(
+                    "{} bytes of records, the chunk header says {}",
+                    body.len(),
+                    header.uncompressed_size
+                ),
+            ));
+        }
+        if header.uncompressed_crc != 0 {
+            let crc = crc32fast::hash(body);
+            if crc != header.uncompressed_crc {
+                return Err(self.broken(
+                    pos,
+                    format!("chunk record {chunk_no}"),
+                    format!(
+                        "CRC of the records is {crc:08X}, the chunk header says {:08X}",
+                        header.uncompressed_crc
+                    ),
+                ));
+            }
+        }
+        let mut at = 0usize;
+        let mut k = 0u64;
+        while at < body.len() {
+            k += 1;
+            let record = body
+                .get(at)
+                .copied()
+                .zip(body.get(at + 1..at + 9))
+                .and_then(|(op, len)| {
+                    let len = usize::try_from(u64::from_le_bytes(len.try_into().ok()?)).ok()?;
+                    let end = (at + 9).checked_add(len)?;
+                    Some((op, body.get(at + 9..end)?, end))
+                });
+            let Some((opcode, data, end)) = record else {
+                return Err(self.broken(
+                    pos,
+                    format!("record {k} inside chunk record {chunk_no}"),
+                    "the chunk ends in the middle of a record".into(),
+                ));
+            };
+            let parsed = mcap::parse_record(opcode, data).map_err(|e| {
+                self.broken(
+                    pos,
+                    format!("record {k} inside chunk record {chunk_no}"),
                     e.to_string(),
                 )
             })?;
-            self.record(record, pos)?;
+            self.record(parsed, pos)?;
+            at = end;
         }
         Ok(())
     }
@@ -959,6 +1110,241 @@ impl<'p> Reader<'p> {
     }
 }
 
+/// A reader for `peristalsis.MarkerFrame` messages in the shape our writer (and most
+/// writers) produce: the four keys, marker objects with `name`, `x`, `y`, strings without
+/// escapes. It returns `None` for anything else so the caller can fall back to serde_json;
+/// numbers are parsed by `str::parse`, correctly rounded like serde_json's
+/// `float_roundtrip`, so both paths give the same doubles.
+mod fast {
+    use std::borrow::Cow;
+
+    use super::{MarkerFrameMsg, MarkerMsg, Stamp};
+
+    struct Cursor<'a> {
+        bytes: &'a [u8],
+        at: usize,
+    }
+
+    impl<'a> Cursor<'a> {
+        fn ws(&mut self) {
+            while let Some(b' ' | b'\n' | b'\r' | b'\t') = self.bytes.get(self.at) {
+                self.at += 1;
+            }
+        }
+
+        fn eat(&mut self, byte: u8) -> Option<()> {
+            self.ws();
+            (self.bytes.get(self.at) == Some(&byte)).then(|| self.at += 1)
+        }
+
+        fn peek(&mut self) -> Option<u8> {
+            self.ws();
+            self.bytes.get(self.at).copied()
+        }
+
+        fn string(&mut self) -> Option<&'a str> {
+            self.eat(b'"')?;
+            let start = self.at;
+            loop {
+                match self.bytes.get(self.at)? {
+                    b'"' => break,
+                    b'\\' => return None,
+                    c if *c < 0x20 => return None,
+                    _ => self.at += 1,
+                }
+            }
+            let text = std::str::from_utf8(self.bytes.get(start..self.at)?).ok()?;
+            self.at += 1;
+            Some(text)
+        }
+
+        /// An object key as raw bytes (keys are compared with ASCII names, so no UTF-8
+        /// check is needed; a key with an escape declines the fast path).
+        fn key(&mut self) -> Option<&'a [u8]> {
+            self.eat(b'"')?;
+            let start = self.at;
+            loop {
+                match self.bytes.get(self.at)? {
+                    b'"' => break,
+                    b'\\' => return None,
+                    _ => self.at += 1,
+                }
+            }
+            let key = self.bytes.get(start..self.at)?;
+            self.at += 1;
+            self.eat(b':')?;
+            Some(key)
+        }
+
+        fn integer(&mut self) -> Option<u64> {
+            self.ws();
+            let start = self.at;
+            let mut value: u64 = 0;
+            while let Some(d @ b'0'..=b'9') = self.bytes.get(self.at) {
+                value = value.checked_mul(10)?.checked_add(u64::from(d - b'0'))?;
+                self.at += 1;
+            }
+            (self.at > start && !matches!(self.bytes.get(self.at), Some(b'.' | b'e' | b'E')))
+                .then_some(value)
+        }
+
+        fn number_or_null(&mut self) -> Option<Option<f64>> {
+            self.ws();
+            if self.bytes.get(self.at..self.at + 4) == Some(b"null") {
+                self.at += 4;
+                return Some(None);
+            }
+            let start = self.at;
+            while let Some(b'0'..=b'9' | b'-' | b'+' | b'.' | b'e' | b'E') = self.bytes.get(self.at)
+            {
+                self.at += 1;
+            }
+            let raw = self.bytes.get(start..self.at)?;
+            if let Some(v) = simple_decimal(raw) {
+                return Some(Some(v));
+            }
+            let text = std::str::from_utf8(raw).ok()?;
+            // JSON has no leading `+`, `.5` or `5.`; leave those to serde_json's errors.
+            let first = *text.as_bytes().first()?;
+            if first == b'+' || first == b'.' || text.ends_with('.') {
+                return None;
+            }
+            text.parse::<f64>().ok().filter(|v| v.is_finite()).map(Some)
+        }
+    }
+
+    /// `-?digits(.digits)?` with at most 15 significant digits, converted exactly: the digits
+    /// form an integer below 2^53 and 10^k (k <= 22) is exact, so one IEEE division gives the
+    /// correctly rounded value (Clinger's fast path), the same double `str::parse` returns.
+    fn simple_decimal(raw: &[u8]) -> Option<f64> {
+        const POW10: [f64; 23] = [
+            1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+            1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+        ];
+        let (negative, digits) = match raw.split_first()? {
+            (b'-', rest) => (true, rest),
+            _ => (false, raw),
+        };
+        let mut mantissa: u64 = 0;
+        let mut significant = 0usize;
+        let mut decimals = 0usize;
+        let mut seen_point = false;
+        let mut any = false;
+        for (i, &b) in digits.iter().enumerate() {
+            match b {
+                b'0'..=b'9' => {
+                    any = true;
+                    // A leading zero before more digits is not JSON; let the parser judge.
+                    if i == 0 && b == b'0' && digits.get(1).is_some_and(u8::is_ascii_digit) {
+                        return None;
+                    }
+                    mantissa = mantissa * 10 + u64::from(b - b'0');
+                    if mantissa != 0 {
+                        significant += 1;
+                    }
+                    if seen_point {
+                        decimals += 1;
+                    }
+                    if significant > 15 {
+                        return None;
+                    }
+                }
+                b'.' if !seen_point && any => seen_point = true,
+                _ => return None,
+            }
+        }
+        if !any || (seen_point && decimals == 0) {
+            return None;
+        }
+        let value = mantissa as f64 / *POW10.get(decimals)?;
+        Some(if negative { -value } else { value })
+    }
+
+    pub(super) fn marker_frame(bytes: &[u8]) -> Option<MarkerFrameMsg<'_>> {
+        let mut c = Cursor { bytes, at: 0 };
+        c.eat(b'{')?;
+        let (mut stamp, mut frame, mut unit, mut markers) = (None, None, None, None);
+        loop {
+            match c.key()? {
+                b"timestamp" => {
+                    c.eat(b'{')?;
+                    let (mut sec, mut nsec) = (None, None);
+                    loop {
+                        match c.key()? {
+                            b"sec" if sec.is_none() => sec = Some(c.integer()?),
+                            b"nsec" if nsec.is_none() => nsec = Some(c.integer()?),
+                            _ => return None,
+                        }
+                        if c.eat(b',').is_none() {
+                            break;
+                        }
+                    }
+                    c.eat(b'}')?;
+                    stamp = Some(Stamp {
+                        sec: sec?,
+                        nsec: nsec?,
+                    });
+                }
+                b"frame" if frame.is_none() => {
+                    frame = Some(u32::try_from(c.integer()?).ok()?);
+                }
+                b"unit" if unit.is_none() => {
+                    unit = Some(c.string()?);
+                }
+                b"markers" if markers.is_none() => {
+                    c.eat(b'[')?;
+                    let mut list = Vec::with_capacity(16);
+                    if c.peek()? == b']' {
+                        c.at += 1;
+                    } else {
+                        loop {
+                            c.eat(b'{')?;
+                            let (mut name, mut x, mut y) = (None, None, None);
+                            loop {
+                                match c.key()? {
+                                    b"name" if name.is_none() => name = Some(c.string()?),
+                                    b"x" if x.is_none() => x = Some(c.number_or_null()?),
+                                    b"y" if y.is_none() => y = Some(c.number_or_null()?),
+                                    _ => return None,
+                                }
+                                if c.eat(b',').is_none() {
+                                    break;
+                                }
+                            }
+                            c.eat(b'}')?;
+                            list.push(MarkerMsg {
+                                name: Cow::Borrowed(name?),
+                                x: x?,
+                                y: y?,
+                            });
+                            if c.eat(b',').is_none() {
+                                break;
+                            }
+                        }
+                        c.eat(b']')?;
+                    }
+                    markers = Some(list);
+                }
+                _ => return None,
+            }
+            if c.eat(b',').is_none() {
+                break;
+            }
+        }
+        c.eat(b'}')?;
+        c.ws();
+        if c.at != bytes.len() {
+            return None;
+        }
+        Some(MarkerFrameMsg {
+            timestamp: stamp?,
+            frame: frame?,
+            unit: Cow::Borrowed(unit?),
+            markers: markers?,
+        })
+    }
+}
+
 fn parse_frame_unit(text: &str) -> Option<Unit> {
     match text {
         "m" => Some(Unit::M),
@@ -977,9 +1363,8 @@ pub fn read_mcap<R: Read>(
 ) -> Result<McapExport, IngestError> {
     let mut state = Reader::new(path, options);
     let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_emit_chunks(true)
-            .with_validate_chunk_crcs(true),
+        // Chunks are decompressed and CRC-checked by `Reader::chunk`.
+        LinearReaderOptions::default().with_emit_chunks(true),
     );
     // Offset of the next top-level record: records are opcode (1) + length (8) + body.
     let mut offset = MAGIC_LEN;
@@ -1427,4 +1812,54 @@ pub fn write_mcap_file(
     }
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn both(text: &str) -> (Option<MarkerFrameMsg<'_>>, MarkerFrameMsg<'_>) {
+        (
+            fast::marker_frame(text.as_bytes()),
+            serde_json::from_str(text).unwrap(),
+        )
+    }
+
+    fn same(a: &MarkerFrameMsg<'_>, b: &MarkerFrameMsg<'_>) -> bool {
+        a.timestamp.sec == b.timestamp.sec
+            && a.timestamp.nsec == b.timestamp.nsec
+            && a.frame == b.frame
+            && a.unit == b.unit
+            && a.markers.len() == b.markers.len()
+            && a.markers.iter().zip(&b.markers).all(|(m, n)| {
+                m.name == n.name
+                    && m.x.map(f64::to_bits) == n.x.map(f64::to_bits)
+                    && m.y.map(f64::to_bits) == n.y.map(f64::to_bits)
+            })
+    }
+
+    // Guards the fast MarkerFrame reader: same doubles as serde_json on canonical and
+    // reordered, spaced messages; declines (falls back) on escapes and unknown keys.
+    #[test]
+    fn fast_reader_agrees_with_serde() {
+        for text in [
+            r#"{"timestamp":{"sec":1,"nsec":5},"frame":7,"unit":"mm","markers":[{"name":"a","x":1.25,"y":-0.1},{"name":"b","x":null,"y":3e-7}]}"#,
+            r#" { "markers" : [ { "y" : 2.2250738585072014e-308 , "x" : 0.1 , "name" : "ü" } ] , "unit":"px", "frame" : 0 , "timestamp" : { "nsec" : 0 , "sec" : 0 } } "#,
+            r#"{"timestamp":{"sec":0,"nsec":0},"frame":1,"unit":"m","markers":[]}"#,
+            r#"{"timestamp":{"sec":0,"nsec":0},"frame":1,"unit":"m","markers":[{"name":"a","x":123456789.123456789,"y":-0.0}]}"#,
+        ] {
+            let (fast, serde) = both(text);
+            let fast = fast.unwrap_or_else(|| panic!("fast path declined {text}"));
+            assert!(same(&fast, &serde), "{text}");
+        }
+        for text in [
+            r#"{"timestamp":{"sec":0,"nsec":0},"frame":1,"unit":"m","markers":[{"name":"a\"b","x":1,"y":2}]}"#,
+            r#"{"timestamp":{"sec":0,"nsec":0},"frame":1,"unit":"m","extra":1,"markers":[]}"#,
+            r#"{"timestamp":{"sec":0,"nsec":0},"frame":1.5,"unit":"m","markers":[]}"#,
+        ] {
+            assert!(fast::marker_frame(text.as_bytes()).is_none(), "{text}");
+        }
+    }
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Batch benchmark (issue 3): an archive of N synthetic trials (20 s, 100 fps, 12 markers,
-# CSV in rotating dialects), analyzed by `peristalsis batch` with .rrd files, with 1 and 2
-# jobs. Reports wall time, peak RSS and the speed-up.
+# Batch benchmark (issue 3): an archive of N synthetic trials (20 s, 100 fps, 12 markers;
+# half MCAP with zstd chunks, half CSV in rotating dialects), analyzed by `peristalsis batch`
+# with .rrd files, with 1 and 2 jobs. Reports wall time and peak RSS of each run.
 # Usage: pipeline/benches/batch.sh [N=1000] [path/to/peristalsis]
 # (build first: cargo build --workspace; the dev profile optimises the workspace crates)
 set -euo pipefail
@@ -14,13 +14,19 @@ echo "generating $n trials in $work/archive"
 for ((i = 0; i < n; i++)); do
   day="$work/archive/day$((i % 10))"
   mkdir -p "$day"
-  sep=${seps[$((i % 3))]}
+  if [ $((i % 2)) -eq 1 ]; then
+    "$bin" synth --out "$day/run$i.mcap" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
+      --eps-floor 0.3 --q-slip 0.1 >/dev/null
+    continue
+  fi
+  sep=${seps[$((i / 2 % 3))]}
   extra=()
-  [ "$sep" != comma ] && [ $((i % 2)) -eq 0 ] && extra=(--decimal-comma)
+  [ "$sep" != comma ] && [ $((i / 2 % 2)) -eq 0 ] && extra=(--decimal-comma)
   "$bin" synth --out "$day/run$i.csv" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
     --separator "$sep" "${extra[@]}" --eps-floor 0.3 --q-slip 0.1 >/dev/null
 done
 du -sh "$work/archive"
+echo "$(find "$work/archive" -name '*.mcap' | wc -l) MCAP and $(find "$work/archive" -name '*.csv' | wc -l) CSV trials"
 for jobs in 1 2; do
   rm -rf "$work/out"
   /usr/bin/time -f "jobs=$jobs: wall %e s, peak RSS %M KiB" "$bin" batch "$work/archive" --out "$work/out" --jobs "$jobs" \

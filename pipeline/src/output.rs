@@ -30,12 +30,24 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
 }
 
 /// Writes a DataFrame as Parquet.
+///
+/// Buffered (the writer issues thousands of tiny writes otherwise), LZ4-compressed (zstd cost
+/// ~6 % of a batch's CPU for files of a few hundred kB) and single-threaded: a parallel write
+/// blocks a batch worker on polars' thread pool, and a rayon worker that blocks on another
+/// pool steals further trials meanwhile, so trials nested on one stack and memory grew with
+/// the archive (heaptrack: +0.9 MB per trial, 2.3 GiB RSS for 1000 trials on two jobs).
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), PipelineError> {
     let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
-    ParquetWriter::new(file)
+    let mut buffered = std::io::BufWriter::with_capacity(256 * 1024, file);
+    ParquetWriter::new(&mut buffered)
+        .with_compression(ParquetCompression::Lz4Raw)
+        .set_parallel(false)
         .finish(df)
         .map_err(|e| polars_err(path, e))?;
-    Ok(())
+    let file = buffered
+        .into_inner()
+        .map_err(|e| io_err(path, e.into_error()))?;
+    file.sync_all().map_err(|e| io_err(path, e))
 }
 
 /// Writes a file atomically: temporary file in the same folder, then rename.

@@ -268,5 +268,9 @@ fn batch_mixes_csv_and_mcap() {
     let mut ids: Vec<&str> = rows.iter().map(|r| r.0).collect();
     ids.sort_unstable();
     assert_eq!(ids, ["a", "b", "day1__a.csv"], "{summary}");
-    assert!(rows.iter().any(|r| r.0 == "a" && r.1.ends_with("day1/a.mcap")), "{summary}");
+    assert!(
+        rows.iter()
+            .any(|r| r.0 == "a" && r.1.ends_with("day1/a.mcap")),
+        "{summary}"
+    );
 }
