@@ -19,6 +19,8 @@ use super::lookup::KinLookup;
 use super::noise::{NOISE_ROWS, NormalRng};
 use super::params::ControllerParams;
 use super::schedule::ResolvedBlend;
+use super::spectral::{Spectral, fft_len};
+use rustfft::num_complex::Complex;
 
 /// The recorded arrays, with the appendix's names (`MovieStorage` slots 1-6, 8, 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -215,18 +217,23 @@ pub fn run(params: &ControllerParams, opts: &RunOptions) -> Result<ControllerRun
     Ok(rec)
 }
 
-/// Working state of a run. The six population arrays live in zero-padded buffers so that
-/// every convolution reads them in place.
+/// Working state of a run. The six population arrays live in zero-padded buffers (the
+/// layout of the direct posture convolution); the network convolutions run through
+/// [`Spectral`].
 #[derive(Debug, Clone)]
 pub(crate) struct Engine {
     p: ControllerParams,
     n: usize,
     r: usize,
     ehat: Conv,
-    ehat_large: Conv,
-    ihat_left: Conv,
-    ihat_right: Conv,
-    ihat_center: Conv,
+    spectral: Spectral,
+    /// Kernel spectra (scaled by `1/len`): `Ehat`, `EhatLarge`, `IhatLeft`, `IhatRight`,
+    /// `IhatCenter`.
+    k_e: Vec<Complex<f64>>,
+    k_el: Vec<Complex<f64>>,
+    k_left: Vec<Complex<f64>>,
+    k_right: Vec<Complex<f64>>,
+    k_center: Vec<Complex<f64>>,
     blr: Vec<f64>,
     mech: Vec<f64>,
     lookup: KinLookup,
@@ -235,11 +242,16 @@ pub(crate) struct Engine {
     pop: [Vec<f64>; 6],
     lml: Vec<f64>,
     hml: Vec<f64>,
-    /// Padded scratch inputs: LMLNormalized, its negative part, its positive part,
-    /// (IHoopRight + IHoopLeft)/2, (IRight + ILeft)/2, posture LML.
-    pad: [Vec<f64>; 6],
-    /// Convolution outputs.
-    c: [Vec<f64>; 15],
+    /// Scratch inputs: negative and positive parts of LMLNormalized,
+    /// (IHoopRight + IHoopLeft)/2, (IRight + ILeft)/2.
+    tmp: [Vec<f64>; 4],
+    /// Padded posture LML (input of the direct `Ehat` convolution).
+    post: Vec<f64>,
+    /// Spectra of `ELong + i EHoop`, `ihavg + i iavg`, `ILeft + i IHoopLeft`,
+    /// `IRight + i IHoopRight`, `lneg + i lpos`, and the product buffer.
+    spec: [Vec<Complex<f64>>; 6],
+    /// Convolution outputs (see `step`).
+    c: [Vec<f64>; 11],
     deriv: [Vec<f64>; 6],
     noise: Vec<f64>,
 }
@@ -260,18 +272,22 @@ impl Engine {
         p.validate()?;
         let n = p.worm_length;
         let r = p.excitatory_radius;
-        let hat = |spread, shift| Conv::new(&long_flat_offset_hat(spread, r, shift));
+        let taps = |spread, shift| long_flat_offset_hat(spread, r, shift);
         let padded = |v: f64| {
             let mut b = vec![0.0; n + 2 * r];
             b[r..r + n].fill(v);
             b
         };
+        let mut spectral = Spectral::new(fft_len(n, r));
+        let len = spectral.len();
         Ok(Engine {
-            ehat: hat(p.espread, 0.0),
-            ehat_large: hat(p.espread_large, 0.0),
-            ihat_left: hat(p.ispread, p.offset_left),
-            ihat_right: hat(p.ispread, p.offset_right),
-            ihat_center: hat(p.ispread, p.offset_center),
+            ehat: Conv::new(&taps(p.espread, 0.0)),
+            k_e: spectral.kernel(&taps(p.espread, 0.0)),
+            k_el: spectral.kernel(&taps(p.espread_large, 0.0)),
+            k_left: spectral.kernel(&taps(p.ispread, p.offset_left)),
+            k_right: spectral.kernel(&taps(p.ispread, p.offset_right)),
+            k_center: spectral.kernel(&taps(p.ispread, p.offset_center)),
+            spectral,
             blr: boundary_lr(n, p.lr_spread),
             mech: mech_boundary(n, p.circumcision),
             lookup: KinLookup::new(p.kin_res, p.spring_constant, p.rest_length)?,
@@ -286,7 +302,9 @@ impl Engine {
             ],
             lml: vec![p.init_lml; n],
             hml: vec![p.init_hml; n],
-            pad: std::array::from_fn(|_| padded(0.0)),
+            tmp: std::array::from_fn(|_| vec![0.0; n]),
+            post: padded(0.0),
+            spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             c: std::array::from_fn(|_| vec![0.0; n]),
             deriv: std::array::from_fn(|_| vec![0.0; n]),
             noise: vec![0.0; NOISE_ROWS * n],
@@ -360,52 +378,83 @@ impl Engine {
         let r = self.r;
         let p = &self.p;
 
-        // LMLNormalized and the derived convolution inputs.
+        let (g, sense) = self.blend.at(t);
+        // With no sensory share anywhere (the open loop) the stretch convolutions are
+        // multiplied by zero: skip them (adding the signed zeros they give changes nothing).
+        let sensing = p.sense_strength != 0.0 && sense.iter().any(|&s| s != 0.0);
+
+        // The convolution inputs.
         {
-            let [ln, lneg, lpos, ih_avg, i_avg, _] = &mut self.pad;
+            let [lneg, lpos, ih_avg, i_avg] = &mut self.tmp;
+            let pop = &self.pop;
             for i in 0..n {
                 let v = self.lml[i] - p.lml_offset;
-                ln[r + i] = v;
-                lneg[r + i] = v.min(0.0);
-                lpos[r + i] = v.max(0.0);
-                ih_avg[r + i] = (self.pop[IHR][r + i] + self.pop[IHL][r + i]) / 2.0;
-                i_avg[r + i] = (self.pop[IR][r + i] + self.pop[IL][r + i]) / 2.0;
+                lneg[i] = v.min(0.0);
+                lpos[i] = v.max(0.0);
+                ih_avg[i] = (pop[IHR][r + i] + pop[IHL][r + i]) / 2.0;
+                i_avg[i] = (pop[IR][r + i] + pop[IL][r + i]) / 2.0;
             }
         }
+        let pop = |k: usize| &self.pop[k][r..r + n];
+        let [z_e, z_avg, z_left, z_right, z_l, prod] = &mut self.spec;
+        let sp = &mut self.spectral;
+        sp.forward_pair(pop(EL), pop(EH), z_e);
+        sp.forward_pair(&self.tmp[2], &self.tmp[3], z_avg);
+        sp.forward_pair(pop(IL), pop(IHL), z_left);
+        sp.forward_pair(pop(IR), pop(IHR), z_right);
         let [
             c_el,
             c_eh,
-            c_ln,
             c_lneg,
             c_lpos,
-            c_ihavg,
-            c_iavg,
-            c_il_l,
-            c_ir_r,
-            c_ihl_l,
-            c_ihr_r,
+            inh_el,
+            inh_eh,
             c_ir_c,
             c_il_c,
             c_ihr_c,
             c_ihl_c,
+            c_ln,
         ] = &mut self.c;
-        self.ehat.apply(&self.pop[EL], c_el);
-        self.ehat.apply(&self.pop[EH], c_eh);
-        self.ehat.apply(&self.pad[0], c_ln);
-        self.ehat.apply(&self.pad[1], c_lneg);
-        self.ehat.apply(&self.pad[2], c_lpos);
-        self.ehat_large.apply(&self.pad[3], c_ihavg);
-        self.ehat_large.apply(&self.pad[4], c_iavg);
-        self.ihat_left.apply(&self.pop[IL], c_il_l);
-        self.ihat_right.apply(&self.pop[IR], c_ir_r);
-        self.ihat_left.apply(&self.pop[IHL], c_ihl_l);
-        self.ihat_right.apply(&self.pop[IHR], c_ihr_r);
-        self.ihat_center.apply(&self.pop[IR], c_ir_c);
-        self.ihat_center.apply(&self.pop[IL], c_il_c);
-        self.ihat_center.apply(&self.pop[IHR], c_ihr_c);
-        self.ihat_center.apply(&self.pop[IHL], c_ihl_c);
+        // Ehat * ELong + i Ehat * EHoop.
+        for ((o, z), k) in prod.iter_mut().zip(z_e.iter()).zip(&self.k_e) {
+            *o = z * k;
+        }
+        sp.inverse_pair(prod, c_el, c_eh);
+        // The descending and cross inhibition of ELong (real part) and EHoop (imaginary):
+        // WieCross EhatLarge * ihavg + WieLeft IhatLeft * ILeft + WieRight IhatRight * IRight,
+        // and the same with iavg, IHoopLeft, IHoopRight.
+        let wc = p.wie_cross;
+        for i in 0..prod.len() {
+            prod[i] = self.k_el[i] * z_avg[i] * wc
+                + self.k_left[i] * z_left[i] * wl
+                + self.k_right[i] * z_right[i] * wr;
+        }
+        sp.inverse_pair(prod, inh_el, inh_eh);
+        // IhatCenter * ILeft, IHoopLeft; IhatCenter * IRight, IHoopRight.
+        for ((o, z), k) in prod.iter_mut().zip(z_left.iter()).zip(&self.k_center) {
+            *o = z * k;
+        }
+        sp.inverse_pair(prod, c_il_c, c_ihl_c);
+        for ((o, z), k) in prod.iter_mut().zip(z_right.iter()).zip(&self.k_center) {
+            *o = z * k;
+        }
+        sp.inverse_pair(prod, c_ir_c, c_ihr_c);
+        if sensing {
+            sp.forward_pair(&self.tmp[0], &self.tmp[1], z_l);
+            for ((o, z), k) in prod.iter_mut().zip(z_l.iter()).zip(&self.k_e) {
+                *o = z * k;
+            }
+            sp.inverse_pair(prod, c_lneg, c_lpos);
+            // Ehat * LMLNormalized, by linearity.
+            for i in 0..n {
+                c_ln[i] = c_lneg[i] + c_lpos[i];
+            }
+        } else {
+            c_lneg.fill(0.0);
+            c_lpos.fill(0.0);
+            c_ln.fill(0.0);
+        }
 
-        let (g, sense) = self.blend.at(t);
         let (alpha, cpg, ss) = (p.alpha, p.cpg_strength, p.sense_strength);
         // Sigmoid arguments first (a loop LLVM vectorises), then the exponentials, then the
         // derivatives: keeps the scalar libm calls out of the arithmetic.
@@ -413,11 +462,7 @@ impl Engine {
         for i in 0..n {
             let gi = g[i];
             let sg = ss * sense[i];
-            let net = cpg
-                * (p.wee_long * gi * c_el[i]
-                    - p.wie_cross * c_ihavg[i]
-                    - wl * c_il_l[i]
-                    - wr * c_ir_r[i]);
+            let net = cpg * (p.wee_long * gi * c_el[i] - inh_el[i]);
             let sens = sg * (-p.we_lml * c_ln[i].min(0.0));
             a_el[i] = alpha * (net + sens);
 
@@ -427,11 +472,7 @@ impl Engine {
             let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_il_c[i]);
             a_il[i] = alpha * (net + sg * (-wr * c_lneg[i]));
 
-            let net = cpg
-                * (p.wee_hoop * gi * c_eh[i]
-                    - p.wie_cross * c_iavg[i]
-                    - wl * c_ihl_l[i]
-                    - wr * c_ihr_r[i]);
+            let net = cpg * (p.wee_hoop * gi * c_eh[i] - inh_eh[i]);
             let sens = sg * (p.we_lml * c_ln[i].max(0.0));
             a_eh[i] = alpha * (net + sens);
 
@@ -500,7 +541,7 @@ impl Engine {
         }
 
         // Posture of elements 2..n-1 from the look-up table, then the spatial smoothing.
-        let post = &mut self.pad[5];
+        let post = &mut self.post;
         post[r] = self.lml[0];
         post[r + n - 1] = self.lml[n - 1];
         for i in 1..n - 1 {

@@ -57,7 +57,8 @@ pub(crate) struct Conv {
     rev: Vec<f64>,
 }
 
-/// Outputs computed together in registers (8 doubles = 4 SSE2 accumulators).
+/// Outputs computed together in registers (8 doubles = 4 SSE2 registers per accumulator
+/// set; two sets, even and odd taps, keep eight independent add chains in flight).
 const BLOCK: usize = 8;
 
 impl Conv {
@@ -68,23 +69,38 @@ impl Conv {
     }
 
     /// `out[i] = conv(u, kernel, 'same')[i]`, where `padded` is `u` with `len(kernel)/2`
-    /// zeros on both sides (`padded.len() == out.len() + len(kernel) - 1`).
+    /// zeros on both sides (`padded.len() == out.len() + len(kernel) - 1`). The sum runs
+    /// over even and odd taps separately, added at the end.
     #[inline]
     pub(crate) fn apply(&self, padded: &[f64], out: &mut [f64]) {
         let k = &self.rev;
         let n = out.len();
         debug_assert_eq!(padded.len(), n + k.len() - 1);
+        let pairs = k.len() / 2;
         let mut i = 0;
         while i + BLOCK <= n {
-            let mut acc = [0.0f64; BLOCK];
+            let mut even = [0.0f64; BLOCK];
+            let mut odd = [0.0f64; BLOCK];
             let src = &padded[i..i + BLOCK + k.len() - 1];
-            for (s, &ks) in k.iter().enumerate() {
-                let w = &src[s..s + BLOCK];
+            for s in 0..pairs {
+                let (k0, k1) = (k[2 * s], k[2 * s + 1]);
+                let w0 = &src[2 * s..2 * s + BLOCK];
+                let w1 = &src[2 * s + 1..2 * s + 1 + BLOCK];
                 for b in 0..BLOCK {
-                    acc[b] += ks * w[b];
+                    even[b] += k0 * w0[b];
+                    odd[b] += k1 * w1[b];
                 }
             }
-            out[i..i + BLOCK].copy_from_slice(&acc);
+            if k.len() % 2 == 1 {
+                let s = k.len() - 1;
+                let w = &src[s..s + BLOCK];
+                for b in 0..BLOCK {
+                    even[b] += k[s] * w[b];
+                }
+            }
+            for b in 0..BLOCK {
+                out[i + b] = even[b] + odd[b];
+            }
             i += BLOCK;
         }
         for (o, j) in out[i..].iter_mut().zip(i..) {

@@ -26,6 +26,7 @@ pub mod lookup;
 pub mod noise;
 pub mod params;
 pub mod schedule;
+mod spectral;
 pub mod sweep;
 pub mod waves;
 

@@ -74,22 +74,51 @@ impl NormalRng {
         if let Some(z) = self.spare.take() {
             return z;
         }
+        let (a, b) = self.polar_pair();
+        self.spare = Some(b);
+        a
+    }
+
+    /// Fills `out` with standard normals: the sequence of repeated [`NormalRng::normal`]
+    /// calls, written a pair at a time.
+    pub fn fill(&mut self, out: &mut [f64]) {
+        let mut rest = out;
+        if let Some(z) = self.spare.take() {
+            match rest.split_first_mut() {
+                Some((first, tail)) => {
+                    *first = z;
+                    rest = tail;
+                }
+                None => {
+                    self.spare = Some(z);
+                    return;
+                }
+            }
+        }
+        let mut pairs = rest.chunks_exact_mut(2);
+        for pair in &mut pairs {
+            let (a, b) = self.polar_pair();
+            pair[0] = a;
+            pair[1] = b;
+        }
+        if let [last] = pairs.into_remainder() {
+            let (a, b) = self.polar_pair();
+            *last = a;
+            self.spare = Some(b);
+        }
+    }
+
+    /// One accepted polar pair `(v1 f, v2 f)`.
+    #[inline]
+    fn polar_pair(&mut self) -> (f64, f64) {
         loop {
             let v1 = 2.0 * self.uniform() - 1.0;
             let v2 = 2.0 * self.uniform() - 1.0;
             let s = v1 * v1 + v2 * v2;
             if s > 0.0 && s < 1.0 {
                 let f = (-2.0 * s.ln() / s).sqrt();
-                self.spare = Some(v2 * f);
-                return v1 * f;
+                return (v1 * f, v2 * f);
             }
-        }
-    }
-
-    /// Fills `out` with standard normals.
-    pub fn fill(&mut self, out: &mut [f64]) {
-        for v in out {
-            *v = self.normal();
         }
     }
 }
@@ -101,4 +130,32 @@ pub fn noise_sequence(seed: u64, steps: usize, n: usize) -> Vec<f64> {
     let mut out = vec![0.0; steps * NOISE_ROWS * n];
     rng.fill(&mut out);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fill_continues_the_normal_sequence() {
+        // Guards that the pairwise fill draws exactly the normal() sequence, odd lengths
+        // and the spare included, and pins its first values (seed 1, computed with the
+        // one-at-a-time generator before the pairwise fill).
+        let mut a = NormalRng::new(1);
+        let mut b = NormalRng::new(1);
+        let mut got = vec![0.0; 901];
+        a.fill(&mut got[..1]);
+        a.fill(&mut got[1..2]);
+        a.fill(&mut got[2..]);
+        let want: Vec<f64> = (0..901).map(|_| b.normal()).collect();
+        assert_eq!(got, want);
+        assert_eq!(a.normal(), b.normal());
+        assert_eq!(got[0], 1.884396104787977);
+        assert_eq!(got[1], 0.18978089448693036);
+        assert_eq!(got[900], -0.7761222338231248);
+        let mut c = NormalRng::new(1);
+        let mut v = vec![0.0; 901];
+        c.fill(&mut v);
+        assert_eq!(c.normal(), -1.4753779782425738);
+    }
 }

@@ -1,0 +1,109 @@
+//! FFT convolution of the engine's population arrays: the fifteen 65-tap `conv(.., 'same')`
+//! calls of one step as five forward and five inverse complex FFTs of length
+//! [`FFT_LEN`] (the same sums, reassociated).
+//!
+//! Two real signals ride in one complex FFT (`x + i y`); a product with the spectrum of a
+//! real kernel keeps them apart (the inverse gives `k*x + i k*y`), so no spectra need
+//! separating. Inhibition terms that enter a derivative as a sum (`WieCross`, `WieLeft`,
+//! `WieRight` terms of eq. 8-2) are summed in the frequency domain before one inverse.
+//!
+//! The scalar planner of `rustfft` is used on purpose: no runtime CPU dispatch, so a run is
+//! bit-identical on every x86-64 (and other) machine.
+
+use std::fmt;
+use std::sync::Arc;
+
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlannerScalar};
+
+/// FFT length: circular convolution of 150 inputs with a 65-tap kernel aligned on its
+/// centre equals MATLAB `'same'` on outputs `0..150` when `len >= 150 + 32 = 182`
+/// (wrap-around terms are `>= len - 181` apart); `192 = 2^6 3` factors well.
+pub(crate) fn fft_len(n: usize, radius: usize) -> usize {
+    let min = n + radius;
+    // Smallest 2^a 3^b >= min: short mixed-radix plans.
+    let mut best = usize::MAX;
+    let mut p3 = 1usize;
+    while p3 < 2 * min.max(1) {
+        let mut v = p3;
+        while v < min {
+            v *= 2;
+        }
+        best = best.min(v);
+        p3 *= 3;
+    }
+    best
+}
+
+/// Forward and inverse plans with their scratch space and time-domain staging buffer.
+#[derive(Clone)]
+pub(crate) struct Spectral {
+    len: usize,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl fmt::Debug for Spectral {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Spectral").field("len", &self.len).finish()
+    }
+}
+
+impl Spectral {
+    pub(crate) fn new(len: usize) -> Self {
+        let mut planner = FftPlannerScalar::<f64>::new();
+        let fwd = planner.plan_fft_forward(len);
+        let inv = planner.plan_fft_inverse(len);
+        let scratch_len = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len());
+        Spectral {
+            len,
+            fwd,
+            inv,
+            scratch: vec![Complex::new(0.0, 0.0); scratch_len],
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Spectrum of a `2r + 1`-tap kernel centred on index 0 (tap `t` at `t - r` modulo the
+    /// length), divided by the length so that the unnormalised inverse gives the
+    /// convolution.
+    pub(crate) fn kernel(&mut self, taps: &[f64]) -> Vec<Complex<f64>> {
+        let len = self.len;
+        let r = taps.len() / 2;
+        let mut buf = vec![Complex::new(0.0, 0.0); len];
+        for (t, &v) in taps.iter().enumerate() {
+            buf[(t + len - r) % len].re = v;
+        }
+        self.fwd.process_with_scratch(&mut buf, &mut self.scratch);
+        let scale = 1.0 / len as f64;
+        for z in &mut buf {
+            *z *= scale;
+        }
+        buf
+    }
+
+    /// `out = FFT(x + i y)`, both zero-padded to the length.
+    pub(crate) fn forward_pair(&mut self, x: &[f64], y: &[f64], out: &mut [Complex<f64>]) {
+        for ((o, &a), &b) in out.iter_mut().zip(x).zip(y) {
+            *o = Complex::new(a, b);
+        }
+        out[x.len()..].fill(Complex::new(0.0, 0.0));
+        self.fwd.process_with_scratch(out, &mut self.scratch);
+    }
+
+    /// Inverse FFT of `spec` in place; `x` gets the real part, `y` the imaginary part, of
+    /// the first `x.len()` samples.
+    pub(crate) fn inverse_pair(&mut self, spec: &mut [Complex<f64>], x: &mut [f64], y: &mut [f64]) {
+        self.inv.process_with_scratch(spec, &mut self.scratch);
+        for ((z, a), b) in spec.iter().zip(x.iter_mut()).zip(y.iter_mut()) {
+            *a = z.re;
+            *b = z.im;
+        }
+    }
+}
