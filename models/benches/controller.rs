@@ -17,6 +17,12 @@ fn median(mut v: Vec<Duration>) -> Duration {
     v[v.len() / 2]
 }
 
+/// The fastest run: on a machine shared with other builds it is closer to the
+/// uncontended figure than the median.
+fn min(v: &[Duration]) -> Duration {
+    v.iter().copied().min().unwrap_or_default()
+}
+
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name)
         .ok()
@@ -40,8 +46,9 @@ fn main() {
         check += r.row_sum(StateArray::Lml, 1799);
     }
     println!(
-        "controller run, 1800 steps, 150 elements: median {:.2} ms over {runs} runs (target < 20 ms) [check {check:.3}]",
-        median(times).as_secs_f64() * 1e3
+        "controller run, 1800 steps, 150 elements: median {:.2} ms (min {:.2}) over {runs} runs (target < 20 ms) [check {check:.3}]",
+        median(times.clone()).as_secs_f64() * 1e3,
+        min(&times).as_secs_f64() * 1e3
     );
     let quiet = RunOptions {
         steps: 1800,
@@ -55,8 +62,9 @@ fn main() {
         check += r.row_sum(StateArray::ELong, 1799);
     }
     println!(
-        "controller run, 1800 steps, noise off: median {:.2} ms over {runs} runs [check {check:.3}]",
-        median(times).as_secs_f64() * 1e3
+        "controller run, 1800 steps, noise off: median {:.2} ms (min {:.2}) over {runs} runs [check {check:.3}]",
+        median(times.clone()).as_secs_f64() * 1e3,
+        min(&times).as_secs_f64() * 1e3
     );
 
     let n = env_usize("BENCH_SWEEP_N", 32);
