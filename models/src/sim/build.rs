@@ -10,11 +10,20 @@
 //! `B_{i-1}-K_i-T_i`), so the bars meeting there are joined by torsional springs too, and
 //! the two strands cross on a free pin; at `T_i`, `B_i` and the end nodes the bars are pinned.
 //!
-//! Springs: every spring is a rapier joint motor, which rapier integrates implicitly inside
-//! its constraint solver (stable at any stiffness with a fixed step): torsional springs are
-//! revolute-joint position motors (target 0 = the straight strand, stiffness k, damping c),
-//! the hoop actuators and axial springs are spring joints (a position motor on the distance
-//! of the two anchors), all with the force-based motor model so k and c are in SI units.
+//! Springs: the hoop actuators and axial springs are rapier spring joints (a force-based
+//! position motor on the distance of the two anchors, integrated implicitly by the solver).
+//! With `SimParams::explicit_torsion` (the Table 2 springs; off by default, see the README),
+//! the torsional springs are NOT rapier angular position motors: in rapier2d-f64 0.36.1 the
+//! 2-D angular position motor has no position stiffness (a pinned piece under a constant
+//! torque creeps at a constant rate, as under a damper of about `2 k dt`; see the README), so
+//! a mesh built with them is a chain of free hinges. Instead each torsional spring applies
+//! the explicit torque `-k theta` (theta = bending from the straight, as-built strand) to its
+//! two pieces before every step, and its pin carries an implicit (force-based velocity motor)
+//! damper `c + k dt`: stiffness-proportional damping with a time constant of one step, which
+//! keeps the explicit stiffness stable at the fixed step (semi-implicit: stable while
+//! `k dt^2 < 4 I + 2 c dt`, here for every mode) and is negligible at the gait frequency.
+//! Without it (the default, kept because the Fig. 31 ordering depends on it) the torsional
+//! joints are the rapier position motors, i.e. dampers, and the mesh is free-hinged.
 
 use rapier2d_f64::prelude::*;
 
@@ -56,6 +65,14 @@ impl BodyPoint {
     }
 }
 
+/// A torsional spring between two pieces: bending `theta = angle(b) - angle(a) - rest_rad`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TorsionSpring {
+    pub a: RigidBodyHandle,
+    pub b: RigidBodyHandle,
+    pub rest_rad: f64,
+}
+
 /// The built world and the handles the run needs.
 pub(crate) struct Robot {
     pub world: PhysicsWorld,
@@ -75,6 +92,10 @@ pub(crate) struct Robot {
     pub half_piece_m: f64,
     /// Both ends of every pin joint (free or torsional), to measure joint drift.
     pub pins: Vec<(BodyPoint, BodyPoint)>,
+    /// The torsional springs (their torques are applied by [`Robot::apply_torsion`]).
+    pub torsion_springs: Vec<TorsionSpring>,
+    /// Their stiffness, N m/rad.
+    pub torsion_stiffness_nm_per_rad: f64,
 }
 
 impl std::fmt::Debug for Robot {
@@ -84,6 +105,13 @@ impl std::fmt::Debug for Robot {
             .field("bars", &self.bars.len())
             .finish_non_exhaustive()
     }
+}
+
+/// `x` wrapped into `(-pi, pi]`.
+fn wrap_angle_rad(x: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let y = x.rem_euclid(TAU);
+    if y > PI { y - TAU } else { y }
 }
 
 const GROUND_GROUP: Group = Group::GROUP_1;
@@ -137,6 +165,10 @@ impl Robot {
         let mut bars = Vec::with_capacity(4 * n);
         let mut pieces = Vec::with_capacity(4 * n * m);
         let mut pins = Vec::with_capacity(4 * n * m + 3 * n);
+        let mut torsion_springs = Vec::with_capacity(4 * n * m + 2 * n);
+        // Implicit damper on every torsional pin: the given damping plus k dt (module doc).
+        let torsion_damping =
+            p.torsion_damping_nms_per_rad + p.torsion_stiffness_nm_per_rad * p.time_step_s;
         let mut torsion = |world: &mut PhysicsWorld, a: BodyPoint, b: BodyPoint, springy: bool| {
             pins.push((a, b));
             let rot_a = world
@@ -152,7 +184,18 @@ impl Robot {
                 .local_frame1(Pose::new(a.local, 0.0))
                 .local_frame2(Pose::new(b.local, rot_a - rot_b))
                 .contacts_enabled(false);
-            if springy {
+            if springy && p.explicit_torsion {
+                builder = builder
+                    .motor_velocity(JointAxis::AngX, 0.0, torsion_damping)
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+                torsion_springs.push(TorsionSpring {
+                    a: a.body,
+                    b: b.body,
+                    rest_rad: rot_b - rot_a,
+                });
+            } else if springy {
+                // Legacy default: rapier's angular position motor, which in 0.36.1 acts as a
+                // damper of about 2 k dt instead of a spring (module doc).
                 builder = builder
                     .motor_position(
                         JointAxis::AngX,
@@ -317,6 +360,31 @@ impl Robot {
             pieces,
             half_piece_m: half_piece,
             pins,
+            torsion_springs,
+            torsion_stiffness_nm_per_rad: p.torsion_stiffness_nm_per_rad,
+        }
+    }
+
+    /// Sets the torques of the torsional springs from the current poses (explicit; their
+    /// dampers are implicit, see the module doc). Replaces all user torques of the pieces.
+    pub(crate) fn apply_torsion(&mut self) {
+        let bodies = &mut self.world.bodies;
+        for &h in &self.pieces {
+            if let Some(b) = bodies.get_mut(h) {
+                b.reset_torques(false);
+            }
+        }
+        let k = self.torsion_stiffness_nm_per_rad;
+        for s in &self.torsion_springs {
+            let angle = |h: RigidBodyHandle| bodies.get(h).map_or(0.0, |b| b.rotation().angle());
+            let theta = wrap_angle_rad(angle(s.b) - angle(s.a) - s.rest_rad);
+            let torque = k * theta;
+            if let Some(b) = bodies.get_mut(s.a) {
+                b.add_torque(torque, false);
+            }
+            if let Some(b) = bodies.get_mut(s.b) {
+                b.add_torque(-torque, false);
+            }
         }
     }
 

@@ -73,6 +73,13 @@ pub struct SimParams {
     pub torsion_stiffness_nm_per_rad: f64,
     /// Damping of the torsional springs, N m s/rad (0.001; chosen, small).
     pub torsion_damping_nms_per_rad: f64,
+    /// Whether the torsional springs are real springs of `torsion_stiffness_nm_per_rad`
+    /// (explicit torques plus an implicit damper `c + k dt`, see `sim/build.rs`), `false`
+    /// (default, legacy): rapier 0.36.1 angular position motors, which give no position
+    /// stiffness in 2-D (they act as dampers of about `2 k dt`), so the mesh is free-hinged.
+    /// The default stays `false` because with `true` the Fig. 31 speed ordering breaks
+    /// (README, "Torsional springs").
+    pub explicit_torsion: bool,
     /// Hoop actuator stiffness, N/m (640).
     pub actuator_stiffness_n_per_m: f64,
     /// Hoop actuator damping, N s/m (1).
@@ -123,6 +130,7 @@ impl Default for SimParams {
             pieces_per_bar: 3,
             torsion_stiffness_nm_per_rad: 6.0,
             torsion_damping_nms_per_rad: 0.001,
+            explicit_torsion: false,
             actuator_stiffness_n_per_m: 640.0,
             actuator_damping_ns_per_m: 1.0,
             axial_stiffness_n_per_m: 127.0,

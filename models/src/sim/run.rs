@@ -121,6 +121,7 @@ pub fn simulate(params: &SimParams) -> Result<SimRun, SimError> {
             *c = actuation::command_m(params, i, t);
             robot.set_actuator_rest_m(i, *c, params);
         }
+        robot.apply_torsion();
         let hooks = robot.hooks;
         robot.world.step_with_events(&hooks, &());
         if !robot.world.quarantine().is_empty() {
