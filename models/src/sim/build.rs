@@ -368,6 +368,9 @@ impl Robot {
     /// Sets the torques of the torsional springs from the current poses (explicit; their
     /// dampers are implicit, see the module doc). Replaces all user torques of the pieces.
     pub(crate) fn apply_torsion(&mut self) {
+        if self.torsion_springs.is_empty() {
+            return;
+        }
         let bodies = &mut self.world.bodies;
         for &h in &self.pieces {
             if let Some(b) = bodies.get_mut(h) {
