@@ -289,6 +289,9 @@ impl fmt::Display for InspectReport {
                     writeln!(f, "SALVAGED:   {s}")?;
                 }
             }
+            SourceFormat::Generated { generator } => {
+                writeln!(f, "generated:  by {generator}")?;
+            }
         }
         writeln!(
             f,

@@ -17,6 +17,12 @@ pub enum SourceFormat {
     WinAnalyze(Dialect),
     /// An MCAP recording: layout and channels.
     Mcap(Box<McapInfo>),
+    /// Tracks made in memory by a model (the simulation, the controller), not read from a
+    /// file; `generator` names it (e.g. `simulation`, `controller`).
+    Generated {
+        /// What made the tracks.
+        generator: String,
+    },
 }
 
 impl SourceFormat {
@@ -25,6 +31,7 @@ impl SourceFormat {
         match self {
             Self::WinAnalyze(_) => "winanalyze",
             Self::Mcap(_) => "mcap",
+            Self::Generated { .. } => "generated",
         }
     }
 }
