@@ -38,6 +38,8 @@ pub struct AnalyzeOptions {
     pub fit: FitOptions,
     /// Write the `.rrd` recording.
     pub write_rrd: bool,
+    /// Write the HTML report (`report.html`).
+    pub write_report: bool,
 }
 
 impl Default for AnalyzeOptions {
@@ -48,6 +50,7 @@ impl Default for AnalyzeOptions {
             fit_markers: FitMarkers::All,
             fit: FitOptions::default(),
             write_rrd: true,
+            write_report: true,
         }
     }
 }
@@ -566,6 +569,11 @@ impl Analysis {
             output::write_file(&dir.join("summary.md"), summary_md.as_bytes())?;
             if options.write_rrd {
                 self.write_recording(&dir.join(format!("{trial_id}.rrd")))?;
+            }
+            if options.write_report {
+                let path = dir.join(crate::report::REPORT_FILE);
+                let html = crate::report::trial_html(self, &path)?;
+                output::write_file(&path, html.as_bytes())?;
             }
             extra(dir)?;
             Ok(())

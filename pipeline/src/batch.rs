@@ -330,13 +330,14 @@ pub struct BatchReport {
 
 fn settings_fingerprint(options: &AnalyzeOptions) -> String {
     format!(
-        "peristalsis {} | {:?} | {:?} | {:?} | {:?} | rrd {}",
+        "peristalsis {} | {:?} | {:?} | {:?} | {:?} | rrd {} | report {}",
         env!("CARGO_PKG_VERSION"),
         options.derive,
         options.variants,
         options.fit_markers,
         options.fit,
-        options.write_rrd
+        options.write_rrd,
+        options.write_report
     )
 }
 
@@ -590,6 +591,9 @@ pub fn run_batch(
         .collect();
     let skipped = skipped_count.into_inner();
     write_summary(out, &rows)?;
+    let title = format!("Batch {}", archive.display());
+    let html = crate::report::batch_html(&title, &rows, out)?;
+    write_atomic(&out.join(crate::report::REPORT_FILE), html.as_bytes())?;
     Ok(BatchReport {
         analyzed: rows.len() - skipped,
         skipped,
@@ -752,5 +756,8 @@ pub fn merge_summaries(dirs: &[PathBuf], out: &Path) -> Result<Vec<SummaryRow>, 
     })?;
     let rows: Vec<SummaryRow> = rows.into_values().collect();
     write_summary(out, &rows)?;
+    // Trial reports stay in the shard folders, so the merged report has no links.
+    let html = crate::report::batch_html("Merged batch summary", &rows, out)?;
+    write_atomic(&out.join(crate::report::REPORT_FILE), html.as_bytes())?;
     Ok(rows)
 }

@@ -55,6 +55,12 @@ CSV <-> MCAP keeps the raw table and the trial metadata (sidecar <-> `peristalsi
 so the calibrated tracks are unchanged. Parquet is the calibrated canonical table."
     )]
     Convert(crate::convert::ConvertArgs),
+    /// Print where a result folder's report and recordings are, with the command to view them.
+    #[command(after_help = "Example:\n  peristalsis open out/trial")]
+    Open {
+        /// A result folder (of `analyze`, `batch`, `compare`, `simulate` or `controller run`).
+        dir: PathBuf,
+    },
     /// Write a synthetic trial (export + sidecar + ground truth) from a known model.
     #[command(
         after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
@@ -109,6 +115,9 @@ pub struct AnalyzeArgs {
     /// Skip the Rerun recording.
     #[arg(long)]
     pub no_rrd: bool,
+    /// Skip the HTML report (`report.html`).
+    #[arg(long)]
+    pub no_report: bool,
     /// Print the fit results as JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -142,6 +151,9 @@ pub struct BatchArgs {
     /// Skip the Rerun recordings.
     #[arg(long)]
     pub no_rrd: bool,
+    /// Skip the HTML reports (each trial's and the batch's `report.html`).
+    #[arg(long)]
+    pub no_report: bool,
 }
 
 /// `peristalsis summary ...`.
@@ -210,6 +222,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => run_analyze(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
+        Command::Open { dir } => {
+            print!("{}", open_text(&dir)?);
+            Ok(())
+        }
         Command::Convert(args) => {
             let written = crate::convert::run(&args)?;
             for path in written {
@@ -243,6 +259,7 @@ fn run_analyze(args: &AnalyzeArgs) -> anyhow::Result<()> {
         options.fit_markers = FitMarkers::Head;
     }
     options.write_rrd = !args.no_rrd;
+    options.write_report = !args.no_report;
     let started = std::time::Instant::now();
     let trial = peristalsis_ingest::load_trial_with(
         &args.export,
@@ -328,6 +345,7 @@ fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     let options = crate::batch::BatchOptions {
         analyze: AnalyzeOptions {
             write_rrd: !args.no_rrd,
+            write_report: !args.no_report,
             ..AnalyzeOptions::default()
         },
         jobs: args.jobs,
@@ -372,4 +390,71 @@ fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {
     )?;
     print!("{report}");
     Ok(())
+}
+
+/// What `peristalsis open` prints: the report, the recordings and how to view them.
+pub fn open_text(dir: &Path) -> Result<String, PipelineError> {
+    if !dir.is_dir() {
+        return Err(PipelineError::Usage(format!(
+            "{}: not a folder; expected a result folder of analyze, batch, compare, simulate or controller run",
+            dir.display()
+        )));
+    }
+    let report = dir.join(crate::report::REPORT_FILE);
+    let mut recordings: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| PipelineError::Usage(format!("{}: {e}", dir.display())))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "rrd"))
+        .collect();
+    recordings.sort();
+    let nested = if recordings.is_empty() {
+        // A batch folder: the recordings are one level down.
+        std::fs::read_dir(dir)
+            .map(|entries| {
+                entries
+                    .flatten()
+                    .filter(|e| e.path().is_dir())
+                    .filter(|e| {
+                        std::fs::read_dir(e.path()).is_ok_and(|mut files| {
+                            files.any(|f| {
+                                f.is_ok_and(|f| f.path().extension().is_some_and(|x| x == "rrd"))
+                            })
+                        })
+                    })
+                    .count()
+            })
+            .unwrap_or(0)
+    } else {
+        0
+    };
+    if !report.is_file() && recordings.is_empty() && nested == 0 {
+        return Err(PipelineError::Usage(format!(
+            "{}: no report.html and no .rrd recording here; expected a result folder",
+            dir.display()
+        )));
+    }
+    let mut out = String::new();
+    if report.is_file() {
+        let abs = report.canonicalize().unwrap_or(report);
+        out.push_str(&format!("report:    {}\n", abs.display()));
+        out.push_str(&format!(
+            "  open in a browser: xdg-open {}\n",
+            abs.display()
+        ));
+    } else {
+        out.push_str("report:    (none; written unless --no-report)\n");
+    }
+    for rrd in &recordings {
+        let abs = rrd.canonicalize().unwrap_or_else(|_| rrd.clone());
+        out.push_str(&format!("recording: {}\n", abs.display()));
+        out.push_str(&format!("  view: rerun {}\n", abs.display()));
+    }
+    if nested > 0 {
+        out.push_str(&format!(
+            "recordings: {nested} trial folder(s) below with a .rrd each\n  view one: rerun {}/<trial>/<trial>.rrd\n",
+            dir.display()
+        ));
+    }
+    Ok(out)
 }

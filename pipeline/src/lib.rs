@@ -11,6 +11,7 @@ pub mod derive;
 pub mod error;
 pub mod output;
 pub mod record;
+pub mod report;
 pub mod synth;
 pub mod synth_cmd;
 
