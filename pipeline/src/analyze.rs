@@ -378,6 +378,35 @@ impl Analysis {
         })
     }
 
+    /// `derived.json`: the per-trial measures of the derive stage (speed, stride and
+    /// efficiency of eq. 2-1/2-2, cycle estimate, slip and contact fractions), which
+    /// `compare` reads back.
+    pub fn derived_json(&self) -> Value {
+        let d = &self.derived;
+        let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+        json!({
+            "trial": self.trial_id(),
+            "n_frames": d.n_frames(),
+            "duration_s": num(d.time_s.last().copied().unwrap_or(f64::NAN)
+                - d.time_s.first().copied().unwrap_or(f64::NAN)),
+            "markers": d.markers,
+            "speed": {
+                "mean_speed_mps": num(d.speed.mean_speed_mps),
+                "mean_speed_m_per_min": num(d.speed.mean_speed_m_per_min),
+                "body_length_m": num(d.speed.body_length_m),
+                "body_lengths_per_min": num(d.speed.body_lengths_per_min),
+                "cycle_time_s": num(d.speed.cycle_time_s),
+                "stride_length_m": num(d.speed.stride_length_m),
+                "predicted_stride_m": num(d.speed.predicted_stride_m),
+                "efficiency": num(d.speed.efficiency),
+            },
+            "cycle_frequency_hz": num(d.cycle.frequency_hz),
+            "slip_fraction": num(d.slip_fraction),
+            "contact_fraction": d.contact_fraction.iter().map(|&c| num(c)).collect::<Vec<_>>(),
+            "mean_phase_lag_rad": num(d.mean_phase_lag_rad),
+        })
+    }
+
     /// The Markdown summary.
     pub fn summary(&self) -> TrialSummary {
         let d = &self.derived;
@@ -498,6 +527,16 @@ impl Analysis {
 
     /// Writes the Rerun recording of this analysis to `path` (atomically).
     pub fn write_recording(&self, path: &Path) -> Result<(), PipelineError> {
+        self.write_recording_with(path, |_| Ok(()))
+    }
+
+    /// As [`write_recording`](Self::write_recording), with `extra` logging more entities
+    /// into the same recording (`simulate` adds the simulated body under `/sim`).
+    pub fn write_recording_with(
+        &self,
+        path: &Path,
+        extra: impl FnOnce(&re_sdk::RecordingStream) -> Result<(), record::RecordError>,
+    ) -> Result<(), PipelineError> {
         let d = &self.derived;
         let curves = self.head_curves();
         // One summary serves both text documents (it holds the fit rows too).
@@ -520,13 +559,14 @@ impl Analysis {
             fit_table_markdown: &fit_md,
             metadata_markdown: &metadata_md,
         };
-        record::write_rrd(path, &input).map_err(|e| PipelineError::Output {
+        record::write_rrd_with(path, &input, extra).map_err(|e| PipelineError::Output {
             path: path.to_path_buf(),
             message: e.to_string(),
         })
     }
 
-    /// Writes `<out>/<trial>/{tracks.parquet, derived.parquet, fit.json, summary.md, <trial>.rrd}`
+    /// Writes `<out>/<trial>/{tracks.parquet, derived.parquet, fit.json, derived.json, summary.md,
+    /// <trial>.rrd}`
     /// atomically: everything goes to a temporary folder that replaces the old one at the end.
     pub fn write(
         &self,
@@ -563,6 +603,13 @@ impl Analysis {
                 }
             })?;
             output::write_file(&dir.join("fit.json"), json.as_bytes())?;
+            let json = serde_json::to_string_pretty(&self.derived_json()).map_err(|e| {
+                PipelineError::Output {
+                    path: dir.join("derived.json"),
+                    message: e.to_string(),
+                }
+            })?;
+            output::write_file(&dir.join("derived.json"), json.as_bytes())?;
             output::write_file(&dir.join("summary.md"), summary_md.as_bytes())?;
             if options.write_rrd {
                 self.write_recording(&dir.join(format!("{trial_id}.rrd")))?;

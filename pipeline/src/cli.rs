@@ -28,7 +28,7 @@ pub enum Command {
     /// Analyze one trial: ingest, derive strain and velocity, fit the model, record.
     #[command(
         after_help = "Example:\n  peristalsis analyze fixtures/p2-semicolon-mm/trial.csv --out out\n\n\
-Writes <out>/<trial>/{tracks.parquet, derived.parquet, fit.json, summary.md, <trial>.rrd}.\n\
+Writes <out>/<trial>/{tracks.parquet, derived.parquet, fit.json, derived.json, summary.md, <trial>.rrd}.\n\
 Exit codes: 0 ok, 1 analysis failed, 2 bad input or usage."
     )]
     Analyze(AnalyzeArgs),
@@ -60,6 +60,29 @@ so the calibrated tracks are unchanged. Parquet is the calibrated canonical tabl
         after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
     )]
     Synth(SynthArgs),
+    /// Run the 2-D dynamic simulation of ch. 7 (rapier2d), record it and analyze its feet
+    /// like a trial.
+    #[command(
+        after_help = "Example:\n  peristalsis simulate --waves 1 --duration 9 --out out\n\n\
+Writes <out>/<id>/{the analyze outputs, sim.parquet, run.json, <id>.rrd}; id default sim-<w>w-<n>s.\n\
+Exit codes: 0 ok, 1 simulation or analysis failed, 2 bad parameters or usage."
+    )]
+    Simulate(crate::simulate::SimulateArgs),
+    /// Compare analyzed robot trials, simulations and controller runs in one table and one
+    /// recording.
+    #[command(
+        after_help = "Example:\n  peristalsis compare out/sim-1w-12s out/sim-3w-12s out/trial --out out/comparison\n\n\
+Writes <out>/{comparison.parquet, comparison.csv, comparison.md, comparison.rrd, report.html}.\n\
+Exit codes: 0 ok, 1 output failed, 2 a folder is not a result folder (named in the message)."
+    )]
+    Compare(crate::compare::CompareArgs),
+    /// Run the thesis comparisons: the Fig. 31 simulations, the controller presets, the
+    /// committed robot fixtures, then the comparison and reproduce.md.
+    #[command(
+        after_help = "Example:\n  peristalsis reproduce --out repro --duration 9\n\n\
+Writes <out>/{simulations,trials,comparison}/ and <out>/reproduce.md (thesis figures beside ours)."
+    )]
+    Reproduce(crate::reproduce::ReproduceArgs),
 }
 
 /// A fit variant on the command line.
@@ -210,6 +233,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => run_analyze(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
+        Command::Simulate(args) => crate::simulate::run(&args),
+        Command::Compare(args) => crate::compare::run(&args),
+        Command::Reproduce(args) => crate::reproduce::run(&args),
         Command::Convert(args) => {
             let written = crate::convert::run(&args)?;
             for path in written {

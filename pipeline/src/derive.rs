@@ -25,6 +25,10 @@ pub struct DeriveOptions {
     /// Relative difference between the data's cycle frequency and the sidecar's rpm above
     /// which a warning is raised.
     pub rpm_tolerance: f64,
+    /// Use the sidecar's rpm as the cycle frequency even when the strain spectrum has a
+    /// clear peak (the peak is still estimated and reported). For generated trials, whose
+    /// rpm is exact: a simulation analyzed over one or two cycles has too short a spectrum.
+    pub trust_sidecar_rpm: bool,
 }
 
 impl Default for DeriveOptions {
@@ -35,6 +39,7 @@ impl Default for DeriveOptions {
             contact_tolerance_m: 0.005,
             rest_length_quantile: 0.05,
             rpm_tolerance: 0.05,
+            trust_sidecar_rpm: false,
         }
     }
 }
@@ -358,13 +363,19 @@ pub fn derive(
             let mismatch = e.frequency_hz / sidecar_frequency_hz - 1.0;
             if mismatch.abs() > options.rpm_tolerance {
                 warnings.push(format!(
-                    "rpm mismatch: the data cycles at {:.3} Hz ({:.1} rpm), the sidecar says {:.1} rpm; the data's frequency is used",
+                    "rpm mismatch: the data cycles at {:.3} Hz ({:.1} rpm), the sidecar says {:.1} rpm; the {} frequency is used",
                     e.frequency_hz,
                     e.frequency_hz * 60.0,
-                    meta.robot.motor_rpm
+                    meta.robot.motor_rpm,
+                    if options.trust_sidecar_rpm { "sidecar's" } else { "data's" }
                 ));
             }
-            (e.frequency_hz, Some(mismatch))
+            let used = if options.trust_sidecar_rpm {
+                sidecar_frequency_hz
+            } else {
+                e.frequency_hz
+            };
+            (used, Some(mismatch))
         }
         None => {
             warnings.push(format!(

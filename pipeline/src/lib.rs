@@ -6,11 +6,14 @@
 pub mod analyze;
 pub mod batch;
 pub mod cli;
+pub mod compare;
 pub mod convert;
 pub mod derive;
 pub mod error;
 pub mod output;
 pub mod record;
+pub mod reproduce;
+pub mod simulate;
 pub mod synth;
 pub mod synth_cmd;
 

@@ -280,14 +280,14 @@ pub enum RecordError {
 }
 
 impl RecordError {
-    fn sdk(path: &Path, source: RecordingStreamError) -> Self {
+    pub(crate) fn sdk(path: &Path, source: RecordingStreamError) -> Self {
         Self::Sdk {
             path: path.to_owned(),
             source: Box::new(source),
         }
     }
 
-    fn serialization(path: &Path, what: &str, source: SerializationError) -> Self {
+    pub(crate) fn serialization(path: &Path, what: &str, source: SerializationError) -> Self {
         Self::Serialization {
             path: path.to_owned(),
             what: what.to_owned(),
@@ -379,6 +379,16 @@ pub fn head_velocity_entity(series: &str) -> EntityPath {
 /// [`TIMELINE_FRAME`] (sequence), and a default blueprint (the viewer uses it unless it already
 /// has a layout of its own for [`APPLICATION_ID`]; "reset blueprint" brings it back).
 pub fn write_rrd(path: &Path, input: &RecordingInput<'_>) -> Result<(), RecordError> {
+    write_rrd_with(path, input, |_| Ok(()))
+}
+
+/// As [`write_rrd`], with `extra` logging more entities into the same recording after the
+/// trial's (the simulation adds its body and actuators under `/sim`).
+pub fn write_rrd_with(
+    path: &Path,
+    input: &RecordingInput<'_>,
+    extra: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
+) -> Result<(), RecordError> {
     input
         .validate()
         .map_err(|reason| RecordError::InvalidInput {
@@ -398,7 +408,34 @@ pub fn write_rrd(path: &Path, input: &RecordingInput<'_>) -> Result<(), RecordEr
         .as_file()
         .try_clone()
         .map_err(|err| RecordError::io(target.file.path(), err))?;
-    encode_trial(path, input, blueprint, file)?;
+    encode_with(path, input.trial_id, blueprint, file, |rec| {
+        log_trial(path, rec, input)?;
+        extra(rec)
+    })?;
+    target.commit(path)
+}
+
+/// Writes a recording named `recording_name` whose content `log` logs, atomically and with
+/// the same guarantees as [`write_rrd`], but without a default blueprint (the viewer lays it
+/// out itself). Used by `compare` for `comparison.rrd`.
+pub fn write_rrd_custom(
+    path: &Path,
+    recording_name: &str,
+    log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
+) -> Result<(), RecordError> {
+    if let Some(forced) = re_sdk::forced_sink_path() {
+        return Err(RecordError::SinkForced {
+            path: path.to_owned(),
+            forced,
+        });
+    }
+    let target = AtomicFile::create(path)?;
+    let file = target
+        .file
+        .as_file()
+        .try_clone()
+        .map_err(|err| RecordError::io(target.file.path(), err))?;
+    encode_with(path, recording_name, Vec::new(), file, log)?;
     target.commit(path)
 }
 
@@ -420,12 +457,14 @@ fn blueprint_messages(path: &Path) -> Result<Vec<LogMsg>, RecordError> {
     }
 }
 
-/// Logs the trial and encodes it, blueprint first, footer last, into `file` (flushed).
-fn encode_trial(
+/// Runs `log` on a fresh stream and encodes what it logs, blueprint first, footer last, into
+/// `file` (flushed).
+fn encode_with(
     path: &Path,
-    input: &RecordingInput<'_>,
+    recording_name: &str,
     blueprint: Vec<LogMsg>,
     file: std::fs::File,
+    log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
 ) -> Result<(), RecordError> {
     let encoder = Encoder::new_eager(
         CrateVersion::LOCAL,
@@ -449,10 +488,10 @@ fn encode_trial(
 
     let rec = stream_into(
         path,
-        RecordingStreamBuilder::new(APPLICATION_ID).recording_name(input.trial_id),
+        RecordingStreamBuilder::new(APPLICATION_ID).recording_name(recording_name),
         sink,
     )?;
-    log_trial(path, &rec, input)?;
+    log(&rec)?;
     finish_stream(path, rec)?;
 
     let mut state = state.lock().unwrap_or_else(PoisonError::into_inner);
@@ -1082,7 +1121,13 @@ fn kymograph_view_properties(messages: &[LogMsg]) -> Result<Vec<LogMsg>, String>
 fn default_blueprint() -> Blueprint {
     let body_view = Spatial2DView::new("Body (x, y in m)")
         .with_origin("/")
-        .with_contents([format!("+ /{ENTITY_MARKERS}"), format!("+ /{ENTITY_BODY}")]);
+        .with_contents([
+            format!("+ /{ENTITY_MARKERS}"),
+            format!("+ /{ENTITY_BODY}"),
+            // `simulate` recordings: the mesh and the feet of the whole run.
+            "+ /sim/body/**".to_owned(),
+            "+ /sim/feet".to_owned(),
+        ]);
     let kymograph_view = TensorView::new("Strain kymograph (segment × frame)")
         .with_origin(format!("/{ENTITY_KYMOGRAPH}"));
     let text_tabs = Tabs::new([

@@ -1,0 +1,401 @@
+//! `peristalsis reproduce`: the thesis comparisons of ch. 10 in one command.
+//!
+//! Runs the Fig. 31 simulations (1, 2 and 3 waves, 12 segments) into `<out>/simulations/`,
+//! the controller presets into `<out>/controller/` (through [`ControllerRunner`]; see
+//! [`controller_presets`], the extension point), analyzes the committed robot fixtures
+//! (`<fixtures>/p2-*/trial.csv`) into `<out>/trials/`, compares everything into
+//! `<out>/comparison/` and writes `<out>/reproduce.md`: the thesis figures beside ours, each
+//! with a pass/fail on the ordering issue 5 demands.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use peristalsis_models::sim::SimParams;
+use peristalsis_models::sim::summary::SimSummary;
+use peristalsis_reports::SourceKind;
+
+use crate::analyze::{self, AnalyzeOptions};
+use crate::compare::{self, CompareOptions, CompareRun};
+use crate::error::PipelineError;
+use crate::output;
+use crate::simulate::{self, SimulateOptions};
+
+/// `peristalsis reproduce`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Simulated time of each simulation, s (the models' Fig. 31 figures use 9 s).
+    #[arg(long, value_name = "S", default_value_t = 9.0)]
+    pub duration: f64,
+    /// Folder of the committed robot fixtures (`p2-*/trial.csv` below it).
+    #[arg(long, value_name = "DIR", default_value = "fixtures")]
+    pub fixtures: PathBuf,
+    /// Skip the Rerun recordings.
+    #[arg(long)]
+    pub no_rrd: bool,
+}
+
+/// Runs controller presets into the given folder and returns their result folders (each with
+/// a `run.json` of kind `controller`, as `peristalsis controller run` writes them).
+pub type ControllerRunner = dyn Fn(&Path) -> Result<Vec<PathBuf>, PipelineError>;
+
+/// EXTENSION POINT (controller issue): the controller presets `reproduce` runs.
+///
+/// `None` while this branch has no `peristalsis controller run`; once it exists, return
+/// `Some(Box::new(|dir| ...))` running each preset into `dir/<preset>/` and returning those
+/// folders. `reproduce` then includes them in the comparison (guarded by the test
+/// `controller_runner_results_enter_the_comparison`).
+pub fn controller_presets() -> Option<Box<ControllerRunner>> {
+    None
+}
+
+/// Settings of [`reproduce`].
+#[derive(Debug, Clone)]
+pub struct ReproduceOptions {
+    /// Simulated time per simulation, s.
+    pub duration_s: f64,
+    /// Wave counts simulated (Fig. 31: 1, 2, 3).
+    pub waves: Vec<usize>,
+    /// Fixtures folder (`p2-*/trial.csv` below it); `None` skips the robot trials.
+    pub fixtures: Option<PathBuf>,
+    /// Write the recordings.
+    pub write_rrd: bool,
+}
+
+impl Default for ReproduceOptions {
+    fn default() -> Self {
+        Self {
+            duration_s: 9.0,
+            waves: vec![1, 2, 3],
+            fixtures: Some(PathBuf::from("fixtures")),
+            write_rrd: true,
+        }
+    }
+}
+
+/// One line of `reproduce.md`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// What is compared.
+    pub figure: String,
+    /// The thesis' value.
+    pub thesis: String,
+    /// Ours.
+    pub ours: String,
+    /// The criterion.
+    pub criterion: String,
+    /// Whether it holds (`None`: could not be evaluated).
+    pub pass: Option<bool>,
+}
+
+/// What [`reproduce`] produced.
+#[derive(Debug, Clone)]
+pub struct ReproduceOutcome {
+    /// Simulation summaries by wave count.
+    pub simulations: Vec<(usize, Option<SimSummary>)>,
+    /// The compared runs.
+    pub runs: Vec<CompareRun>,
+    /// The checks of `reproduce.md`.
+    pub checks: Vec<Check>,
+}
+
+/// Id of the Fig. 31 simulation with `waves` waves.
+pub fn simulation_id(waves: usize) -> String {
+    format!("sim-{waves}w-12s")
+}
+
+/// The default robot fixture, whose figures stand beside the second prototype's.
+pub const DEFAULT_FIXTURE: &str = "p2-semicolon-mm";
+
+/// The robot fixtures `<dir>/p2-*/trial.csv`, sorted.
+pub fn fixture_exports(dir: &Path) -> Result<Vec<PathBuf>, PipelineError> {
+    let entries = std::fs::read_dir(dir).map_err(|e| {
+        PipelineError::Usage(format!(
+            "--fixtures {}: {e}; expected the folder holding p2-*/trial.csv",
+            dir.display()
+        ))
+    })?;
+    let mut found: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("p2-"))
+        .map(|e| e.path().join("trial.csv"))
+        .filter(|p| p.is_file())
+        .collect();
+    found.sort();
+    Ok(found)
+}
+
+/// Runs everything into `out` (see the module docs).
+pub fn reproduce(
+    out: &Path,
+    options: &ReproduceOptions,
+    controller: Option<&ControllerRunner>,
+) -> Result<ReproduceOutcome, PipelineError> {
+    let analyze_options = AnalyzeOptions {
+        write_rrd: options.write_rrd,
+        ..AnalyzeOptions::default()
+    };
+    let mut dirs = Vec::new();
+    let mut simulations = Vec::new();
+    for &waves in &options.waves {
+        let params = SimParams {
+            duration_s: options.duration_s,
+            ..SimParams::fig31(waves)
+        };
+        let id = simulation_id(waves);
+        tracing::info!(%id, "simulating");
+        let outcome = simulate::run_simulation(
+            &params,
+            &id,
+            &out.join("simulations"),
+            &SimulateOptions {
+                analyze: analyze_options.clone(),
+                settle_s: None,
+            },
+        )?;
+        dirs.push(outcome.dir.clone());
+        simulations.push((waves, outcome.summary));
+    }
+    if let Some(runner) = controller {
+        let dir = out.join("controller");
+        std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Output {
+            path: dir.clone(),
+            message: e.to_string(),
+        })?;
+        dirs.extend(runner(&dir)?);
+    }
+    if let Some(fixtures) = &options.fixtures {
+        for export in fixture_exports(fixtures)? {
+            let name = export
+                .parent()
+                .and_then(Path::file_name)
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "trial".into());
+            let mut trial = peristalsis_ingest::load_trial(&export, None)?;
+            trial.tracks.trial = name;
+            let analysis = analyze::analyze_loaded(trial, &analyze_options)?;
+            dirs.push(analysis.write(&out.join("trials"), &analyze_options)?);
+        }
+    }
+    if dirs.is_empty() {
+        return Err(PipelineError::Usage(
+            "reproduce: nothing to compare (no simulations, controller runs or fixtures)".into(),
+        ));
+    }
+    let runs = compare::load_runs(&dirs)?;
+    compare::write_comparison(
+        &runs,
+        &out.join("comparison"),
+        &CompareOptions {
+            title: "Reproduction of the thesis comparisons (ch. 10)".into(),
+            write_rrd: options.write_rrd,
+        },
+    )?;
+    let checks = checks(&simulations, &runs);
+    output::write_atomic(
+        &out.join("reproduce.md"),
+        reproduce_markdown(options, &runs, &checks).as_bytes(),
+    )?;
+    Ok(ReproduceOutcome {
+        simulations,
+        runs,
+        checks,
+    })
+}
+
+fn fmt(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "-".into()
+    }
+}
+
+fn both_q(run: Option<&CompareRun>) -> (f64, f64) {
+    let both = run
+        .and_then(|r| r.fit("both"))
+        .filter(|f| f.failure.is_none());
+    (
+        both.and_then(|f| f.q_strain).map_or(f64::NAN, |e| e.value),
+        both.and_then(|f| f.q_slip).map_or(f64::NAN, |e| e.value),
+    )
+}
+
+fn finite_all(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// The checks of `reproduce.md` (thesis ch. 10.1 and 10.2).
+pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) -> Vec<Check> {
+    let summary = |w: usize| {
+        simulations
+            .iter()
+            .find(|(n, _)| *n == w)
+            .and_then(|(_, s)| *s)
+    };
+    let sim_run = |w: usize| {
+        runs.iter()
+            .find(|r| r.kind == SourceKind::Simulation && r.id == simulation_id(w))
+    };
+    let speeds: Vec<f64> = (1..=3)
+        .map(|w| summary(w).map_or(f64::NAN, |s| s.speed_body_lengths_per_s))
+        .collect();
+    let thesis_speeds = [0.17, 0.12, 0.078];
+    let eval = |ok: bool, known: bool| known.then_some(ok);
+    let mut out = vec![
+        Check {
+            figure: "Fig. 31: speed with 1 / 2 / 3 waves (body lengths/s)".into(),
+            thesis: "0.17 / 0.12 / 0.078".into(),
+            ours: speeds
+                .iter()
+                .map(|s| fmt(*s, 3))
+                .collect::<Vec<_>>()
+                .join(" / "),
+            criterion: "1 wave > 2 waves > 3 waves".into(),
+            pass: eval(
+                speeds[0] > speeds[1] && speeds[1] > speeds[2],
+                finite_all(&speeds),
+            ),
+        },
+        Check {
+            figure: "Fig. 31: each speed against the thesis".into(),
+            thesis: "0.17 / 0.12 / 0.078".into(),
+            ours: speeds
+                .iter()
+                .zip(thesis_speeds)
+                .map(|(s, t)| format!("{} x", fmt(s / t, 2)))
+                .collect::<Vec<_>>()
+                .join(" / "),
+            criterion: "each within a factor of 2".into(),
+            pass: eval(
+                speeds
+                    .iter()
+                    .zip(thesis_speeds)
+                    .all(|(s, t)| *s > t / 2.0 && *s < t * 2.0),
+                finite_all(&speeds),
+            ),
+        },
+    ];
+    let (qs1, qp1) = both_q(sim_run(1));
+    let (qs3, qp3) = both_q(sim_run(3));
+    out.push(Check {
+        figure: "Fig. 32/33: Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
+        thesis: "0.4 vs 0.24".into(),
+        ours: format!("{} vs {}", fmt(qs1, 3), fmt(qs3, 3)),
+        criterion: "3 waves < 1 wave".into(),
+        pass: eval(qs3 < qs1, finite_all(&[qs1, qs3])),
+    });
+    let (r1, r3) = (qp1 / qs1, qp3 / qs3);
+    out.push(Check {
+        figure: "Fig. 32/33: Q_slip/Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
+        thesis: "2 vs 0.92".into(),
+        ours: format!("{} vs {}", fmt(r1, 2), fmt(r3, 2)),
+        criterion: "1 wave > 3 waves (more slip with one wave)".into(),
+        pass: eval(r1 > r3, finite_all(&[r1, r3])),
+    });
+    let (peak, predicted) = summary(1).map_or((f64::NAN, f64::NAN), |s| {
+        (s.peak_strain, s.predicted_peak_strain)
+    });
+    out.push(Check {
+        figure: "ch. 10.1: peak strain, 1 wave, against eq. 6-7".into(),
+        thesis: "1.8 vs 4.2".into(),
+        ours: format!("{} vs {}", fmt(peak, 2), fmt(predicted, 2)),
+        criterion: "measured < predicted".into(),
+        pass: eval(peak < predicted, finite_all(&[peak, predicted])),
+    });
+    let fixture = runs
+        .iter()
+        .find(|r| r.kind == SourceKind::Trial && r.id == DEFAULT_FIXTURE);
+    let measured = fixture.map_or(f64::NAN, |r| r.mean_speed_mps * 60.0);
+    let predicted = fixture
+        .and_then(|r| r.fit("both"))
+        .and_then(|f| f.model_speed_mps)
+        .map_or(f64::NAN, |v| v * 60.0);
+    out.push(Check {
+        figure: format!(
+            "ch. 10.2: second prototype speed, predicted (fit `both`) vs measured (m/min; fixture {DEFAULT_FIXTURE})"
+        ),
+        thesis: "4.3 vs ~4".into(),
+        ours: format!("{} vs {}", fmt(predicted, 2), fmt(measured, 2)),
+        criterion: "prediction within 20 % of the measurement (thesis: 7.5 %)".into(),
+        pass: eval(
+            (predicted / measured - 1.0).abs() < 0.2,
+            finite_all(&[predicted, measured]),
+        ),
+    });
+    let (qs, qp) = both_q(fixture);
+    out.push(Check {
+        figure: format!(
+            "Fig. 36: second prototype Q_strain, Q_slip (fit `both`; fixture {DEFAULT_FIXTURE}, synthetic: truth 0.54, 0.09 with a 0.35 clipping plane)"
+        ),
+        thesis: "0.54, 0.30".into(),
+        ours: format!("{}, {}", fmt(qs, 3), fmt(qp, 3)),
+        criterion: "Q_slip < Q_strain (less slip than strain loss)".into(),
+        pass: eval(qp < qs, finite_all(&[qs, qp])),
+    });
+    out
+}
+
+/// `reproduce.md`.
+pub fn reproduce_markdown(
+    options: &ReproduceOptions,
+    runs: &[CompareRun],
+    checks: &[Check],
+) -> String {
+    let mut out = String::from("# Reproduction of the thesis comparisons\n\n");
+    out.push_str(&format!(
+        "Simulations: {} waves, 12 segments, {} s each (analyzed after the ramp plus two cam cycles). \
+Runs compared: {} ({} trials, {} simulations, {} controller runs); table in `comparison/comparison.md`.\n\n",
+        options
+            .waves
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+        options.duration_s,
+        runs.len(),
+        runs.iter().filter(|r| r.kind == SourceKind::Trial).count(),
+        runs.iter()
+            .filter(|r| r.kind == SourceKind::Simulation)
+            .count(),
+        runs.iter()
+            .filter(|r| r.kind == SourceKind::Controller)
+            .count(),
+    ));
+    out.push_str("| figure | thesis | ours | criterion | result |\n|---|---|---|---|---|\n");
+    for c in checks {
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} |\n",
+            c.figure,
+            c.thesis,
+            c.ours,
+            c.criterion,
+            match c.pass {
+                Some(true) => "pass",
+                Some(false) => "FAIL",
+                None => "n/a",
+            }
+        ));
+    }
+    out
+}
+
+/// `peristalsis reproduce`.
+pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
+    let options = ReproduceOptions {
+        duration_s: args.duration,
+        fixtures: Some(args.fixtures.clone()),
+        write_rrd: !args.no_rrd,
+        ..ReproduceOptions::default()
+    };
+    let controller = controller_presets();
+    let outcome = reproduce(&args.out, &options, controller.as_deref())?;
+    print!(
+        "{}",
+        reproduce_markdown(&options, &outcome.runs, &outcome.checks)
+    );
+    println!("\nresults: {}", args.out.display());
+    Ok(())
+}
