@@ -318,12 +318,12 @@ fn short_parameters(kind: SourceKind, run: Option<&Value>, fit: &Value) -> Strin
             )
         }
         SourceKind::Controller => {
-            let Some(p) = run.and_then(|r| r.get("parameters")) else {
-                return "controller".into();
-            };
             if let Some(preset) = run.and_then(|r| r.get("preset")).and_then(Value::as_str) {
                 return format!("preset {preset}");
             }
+            let Some(p) = run.and_then(|r| r.get("parameters")) else {
+                return "controller".into();
+            };
             match p {
                 Value::Object(map) => map
                     .iter()

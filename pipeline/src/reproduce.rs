@@ -399,3 +399,58 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
     println!("\nresults: {}", args.out.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    #[test]
+    fn controller_runner_results_enter_the_comparison() {
+        // Guards the controller extension point: folders returned by a ControllerRunner are
+        // compared as controller runs (here a stand-in: an analyzed fixture plus run.json).
+        let fixture =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/p2-comma-decimal/trial.csv");
+        let runner = move |dir: &Path| -> Result<Vec<PathBuf>, PipelineError> {
+            let mut trial = peristalsis_ingest::load_trial(&fixture, None)?;
+            trial.tracks.trial = "preset-a".into();
+            let options = AnalyzeOptions {
+                write_rrd: false,
+                ..AnalyzeOptions::default()
+            };
+            let analysis = analyze::analyze_loaded(trial, &options)?;
+            let out = analysis.write_with(dir, &options, |d| {
+                output::write_file(
+                    &d.join("run.json"),
+                    br#"{"kind": "controller", "id": "preset-a", "mean_activation_pct": 42.0}"#,
+                )
+            })?;
+            Ok(vec![out])
+        };
+        let work = tempfile::tempdir().unwrap();
+        let options = ReproduceOptions {
+            waves: Vec::new(),
+            fixtures: None,
+            write_rrd: false,
+            ..ReproduceOptions::default()
+        };
+        let outcome = reproduce(work.path(), &options, Some(&runner)).unwrap();
+        assert_eq!(outcome.runs.len(), 1);
+        assert_eq!(outcome.runs[0].kind, SourceKind::Controller);
+        assert_eq!(outcome.runs[0].mean_activation_pct, Some(42.0));
+        assert!(work.path().join("controller/preset-a/run.json").is_file());
+        assert!(work.path().join("comparison/comparison.parquet").is_file());
+        let md = std::fs::read_to_string(work.path().join("reproduce.md")).unwrap();
+        assert!(
+            md.contains("1 controller runs") && md.contains("| n/a |"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn the_extension_point_is_empty_until_the_controller_command_exists() {
+        // Guards the marker: flip this test when `controller_presets` is hooked in.
+        assert!(controller_presets().is_none());
+    }
+}

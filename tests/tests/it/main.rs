@@ -6,3 +6,4 @@ mod fixtures;
 mod malformed;
 mod mcap;
 mod rrd;
+mod simulate;
