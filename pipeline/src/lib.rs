@@ -6,12 +6,15 @@
 pub mod analyze;
 pub mod batch;
 pub mod cli;
+pub mod compare;
 pub mod convert;
 pub mod derive;
 pub mod error;
 pub mod output;
 pub mod record;
 pub mod report;
+pub mod reproduce;
+pub mod simulate;
 pub mod synth;
 pub mod synth_cmd;
 

@@ -7,3 +7,4 @@ mod fixtures;
 mod malformed;
 mod mcap;
 mod rrd;
+mod simulate;
