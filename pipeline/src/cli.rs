@@ -60,6 +60,9 @@ so the calibrated tracks are unchanged. Parquet is the calibrated canonical tabl
         after_help = "Example:\n  peristalsis synth --out /tmp/t/trial.csv --q-strain 0.54 --q-slip 0.1 --eps-floor 0.3 \\\n      --noise-mm 0.5 --fps 100 --duration-s 20 --separator ';' --decimal-comma"
     )]
     Synth(SynthArgs),
+    /// Wilson-Cowan soft-body controller runs (ch. 8, 10, appendix): `run` and `sweep`.
+    #[command(subcommand)]
+    Controller(crate::controller_cmd::ControllerCommand),
 }
 
 /// A fit variant on the command line.
@@ -210,6 +213,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => run_analyze(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
+        Command::Controller(cmd) => crate::controller_cmd::run(&cmd),
         Command::Convert(args) => {
             let written = crate::convert::run(&args)?;
             for path in written {

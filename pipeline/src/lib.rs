@@ -6,6 +6,8 @@
 pub mod analyze;
 pub mod batch;
 pub mod cli;
+pub mod controller_cmd;
+pub mod controller_record;
 pub mod convert;
 pub mod derive;
 pub mod error;

@@ -280,14 +280,14 @@ pub enum RecordError {
 }
 
 impl RecordError {
-    fn sdk(path: &Path, source: RecordingStreamError) -> Self {
+    pub(crate) fn sdk(path: &Path, source: RecordingStreamError) -> Self {
         Self::Sdk {
             path: path.to_owned(),
             source: Box::new(source),
         }
     }
 
-    fn serialization(path: &Path, what: &str, source: SerializationError) -> Self {
+    pub(crate) fn serialization(path: &Path, what: &str, source: SerializationError) -> Self {
         Self::Serialization {
             path: path.to_owned(),
             what: what.to_owned(),
@@ -392,13 +392,33 @@ pub fn write_rrd(path: &Path, input: &RecordingInput<'_>) -> Result<(), RecordEr
         });
     }
     let blueprint = blueprint_messages(path)?;
+    write_atomic_recording(path, input.trial_id, blueprint, |rec| {
+        log_trial(path, rec, input)
+    })
+}
+
+/// Writes a recording named `recording_name` to `path` atomically (temporary file, fsync,
+/// rename), `blueprint` messages first, then whatever `log` sends; used by [`write_rrd`] and by
+/// other recordings of the pipeline (e.g. the controller's).
+pub(crate) fn write_atomic_recording(
+    path: &Path,
+    recording_name: &str,
+    blueprint: Vec<LogMsg>,
+    log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
+) -> Result<(), RecordError> {
+    if let Some(forced) = re_sdk::forced_sink_path() {
+        return Err(RecordError::SinkForced {
+            path: path.to_owned(),
+            forced,
+        });
+    }
     let target = AtomicFile::create(path)?;
     let file = target
         .file
         .as_file()
         .try_clone()
         .map_err(|err| RecordError::io(target.file.path(), err))?;
-    encode_trial(path, input, blueprint, file)?;
+    encode_trial(path, recording_name, blueprint, file, log)?;
     target.commit(path)
 }
 
@@ -423,9 +443,10 @@ fn blueprint_messages(path: &Path) -> Result<Vec<LogMsg>, RecordError> {
 /// Logs the trial and encodes it, blueprint first, footer last, into `file` (flushed).
 fn encode_trial(
     path: &Path,
-    input: &RecordingInput<'_>,
+    recording_name: &str,
     blueprint: Vec<LogMsg>,
     file: std::fs::File,
+    log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
 ) -> Result<(), RecordError> {
     let encoder = Encoder::new_eager(
         CrateVersion::LOCAL,
@@ -449,10 +470,10 @@ fn encode_trial(
 
     let rec = stream_into(
         path,
-        RecordingStreamBuilder::new(APPLICATION_ID).recording_name(input.trial_id),
+        RecordingStreamBuilder::new(APPLICATION_ID).recording_name(recording_name),
         sink,
     )?;
-    log_trial(path, &rec, input)?;
+    log(&rec)?;
     finish_stream(path, rec)?;
 
     let mut state = state.lock().unwrap_or_else(PoisonError::into_inner);

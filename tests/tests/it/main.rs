@@ -2,6 +2,7 @@
 
 mod analyze;
 mod batch;
+mod controller;
 mod fixtures;
 mod malformed;
 mod mcap;
