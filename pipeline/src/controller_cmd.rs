@@ -1203,6 +1203,7 @@ fn sweep_summary_markdown(
     let mut diag_static = 0;
     let mut off = 0;
     let mut toward_weaker = 0;
+    let mut moving = 0;
     for (i, &l) in s.lefts.iter().enumerate() {
         for (j, &r) in s.rights.iter().enumerate() {
             let f = s.temporal_frequency[s.index(i, j)];
@@ -1211,6 +1212,7 @@ fn sweep_summary_markdown(
                 diag_static += usize::from(f == 0.0);
             } else {
                 off += 1;
+                moving += usize::from(f != 0.0);
                 toward_weaker += usize::from((l < r && f > 0.0) || (l > r && f < 0.0));
             }
         }
@@ -1218,9 +1220,10 @@ fn sweep_summary_markdown(
     out.push_str(&format!(
         "\n## Thesis claims\n\n| claim (thesis) | this sweep |\n|---|---|\n| equal inhibition \
          gives a static wave (Fig. 39) | {diag_static} of {diag} diagonal cells static |\n| waves \
-         travel toward the weaker inhibition (Fig. 38, 39) | {toward_weaker} of {off} off-diagonal \
-         cells |\n| faster as the difference grows; the sum of the weights raises spatial \
-         frequency (Fig. 39) | see the table and heatmaps |\n"
+         travel toward the weaker inhibition (Fig. 38, 39) | {toward_weaker} of {moving} \
+         off-diagonal cells with a travelling wave ({} of {off} without one) |\n| faster as the difference grows; the sum of the weights raises spatial \
+         frequency (Fig. 39) | see the table and heatmaps |\n",
+        off - moving
     ));
     out
 }

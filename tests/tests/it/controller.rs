@@ -422,3 +422,30 @@ fn zero_noise_file_equals_the_noise_free_branch_and_bad_files_name_the_line() {
         stderr(&o)
     );
 }
+
+#[test]
+fn fig40_profile_sets_the_blend_without_floor_and_names_the_run() {
+    // Guards --profile: the named Fig. 40 blend reaches the run, the floor is off, the id
+    // says so.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let o = run(&[
+        "controller",
+        "run",
+        "--profile",
+        "pure-sensory",
+        "--no-noise",
+        "--steps",
+        "400",
+        "--out",
+        out_str(tmp.path()),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = json(
+        &tmp.path()
+            .join("controller-closed-loop-pure-sensory-noise-off")
+            .join("run.json"),
+    );
+    assert_eq!(r["profile"], "pure-sensory");
+    assert_eq!(r["parameters"]["blend"], "pure-sensory");
+    assert_eq!(r["parameters"]["tube"], "off");
+}
