@@ -89,6 +89,9 @@ Exit codes: 0 ok, 1 output failed, 2 a folder is not a result folder (named in t
 Writes <out>/{simulations,trials,comparison}/ and <out>/reproduce.md (thesis figures beside ours)."
     )]
     Reproduce(crate::reproduce::ReproduceArgs),
+    /// Wilson-Cowan soft-body controller runs (ch. 8, 10, appendix): `run` and `sweep`.
+    #[command(subcommand)]
+    Controller(crate::controller_cmd::ControllerCommand),
 }
 
 /// A fit variant on the command line.
@@ -252,6 +255,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(args) => crate::simulate::run(&args),
         Command::Compare(args) => crate::compare::run(&args),
         Command::Reproduce(args) => crate::reproduce::run(&args),
+        Command::Controller(cmd) => crate::controller_cmd::run(&cmd),
         Command::Convert(args) => {
             let written = crate::convert::run(&args)?;
             for path in written {

@@ -402,25 +402,19 @@ pub fn write_rrd_with(
         });
     }
     let blueprint = blueprint_messages(path)?;
-    let target = AtomicFile::create(path)?;
-    let file = target
-        .file
-        .as_file()
-        .try_clone()
-        .map_err(|err| RecordError::io(target.file.path(), err))?;
-    encode_with(path, input.trial_id, blueprint, file, |rec| {
+    write_atomic_recording(path, input.trial_id, blueprint, |rec| {
         log_trial(path, rec, input)?;
         extra(rec)
-    })?;
-    target.commit(path)
+    })
 }
 
-/// Writes a recording named `recording_name` whose content `log` logs, atomically and with
-/// the same guarantees as [`write_rrd`], but without a default blueprint (the viewer lays it
-/// out itself). Used by `compare` for `comparison.rrd`.
-pub fn write_rrd_custom(
+/// Writes a recording named `recording_name` to `path` atomically (temporary file, fsync,
+/// rename), `blueprint` messages first, then whatever `log` sends; used by [`write_rrd`] and by
+/// other recordings of the pipeline (e.g. the controller's).
+pub(crate) fn write_atomic_recording(
     path: &Path,
     recording_name: &str,
+    blueprint: Vec<LogMsg>,
     log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
 ) -> Result<(), RecordError> {
     if let Some(forced) = re_sdk::forced_sink_path() {
@@ -435,8 +429,19 @@ pub fn write_rrd_custom(
         .as_file()
         .try_clone()
         .map_err(|err| RecordError::io(target.file.path(), err))?;
-    encode_with(path, recording_name, Vec::new(), file, log)?;
+    encode_with(path, recording_name, blueprint, file, log)?;
     target.commit(path)
+}
+
+/// Writes a recording named `recording_name` whose content `log` logs, atomically and with
+/// the same guarantees as [`write_rrd`], but without a default blueprint (the viewer lays it
+/// out itself). Used by `compare` for `comparison.rrd`.
+pub fn write_rrd_custom(
+    path: &Path,
+    recording_name: &str,
+    log: impl FnOnce(&RecordingStream) -> Result<(), RecordError>,
+) -> Result<(), RecordError> {
+    write_atomic_recording(path, recording_name, Vec::new(), log)
 }
 
 /// The default blueprint followed by its activation command, or nothing when `RERUN=off`.

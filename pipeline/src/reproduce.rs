@@ -41,14 +41,42 @@ pub struct ReproduceArgs {
 /// a `run.json` of kind `controller`, as `peristalsis controller run` writes them).
 pub type ControllerRunner = dyn Fn(&Path) -> Result<Vec<PathBuf>, PipelineError>;
 
-/// EXTENSION POINT (controller issue): the controller presets `reproduce` runs.
-///
-/// `None` while this branch has no `peristalsis controller run`; once it exists, return
-/// `Some(Box::new(|dir| ...))` running each preset into `dir/<preset>/` and returning those
-/// folders. `reproduce` then includes them in the comparison (guarded by the test
-/// `controller_runner_results_enter_the_comparison`).
+/// The controller runs of `reproduce`: the open- and closed-loop presets (noise off, 1800
+/// steps), free and in the Fig. 41 tube, each into `dir/<run id>/` as `peristalsis
+/// controller run` writes them.
 pub fn controller_presets() -> Option<Box<ControllerRunner>> {
-    None
+    use crate::controller_cmd::{ControllerRunArgs, ParamArgs, PresetArg, run_controller};
+    Some(Box::new(|dir: &Path| {
+        let mut dirs = Vec::new();
+        for (preset, tube) in [
+            (PresetArg::OpenLoop, false),
+            (PresetArg::ClosedLoop, false),
+            (PresetArg::OpenLoop, true),
+            (PresetArg::ClosedLoop, true),
+        ] {
+            let args = ControllerRunArgs {
+                params: ParamArgs {
+                    preset: Some(preset),
+                    config: None,
+                    steps: 1800,
+                    seed: None,
+                    no_noise: true,
+                },
+                tube,
+                noise_file: None,
+                profile: None,
+                schedule_file: None,
+                id: None,
+                out: dir.to_path_buf(),
+            };
+            let outcome = run_controller(&args).map_err(|e| PipelineError::Analysis {
+                path: dir.to_path_buf(),
+                message: format!("controller {preset:?} (tube {tube}): {e:#}"),
+            })?;
+            dirs.push(outcome.dir);
+        }
+        Ok(dirs)
+    }))
 }
 
 /// Settings of [`reproduce`].
@@ -449,8 +477,8 @@ mod tests {
     }
 
     #[test]
-    fn the_extension_point_is_empty_until_the_controller_command_exists() {
-        // Guards the marker: flip this test when `controller_presets` is hooked in.
-        assert!(controller_presets().is_none());
+    fn the_controller_presets_are_hooked_in() {
+        // Guards that `reproduce` runs the controller presets.
+        assert!(controller_presets().is_some());
     }
 }

@@ -3,6 +3,7 @@
 mod analyze;
 mod batch;
 mod browser;
+mod controller;
 mod fixtures;
 mod malformed;
 mod mcap;

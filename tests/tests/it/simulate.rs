@@ -361,7 +361,8 @@ fn compare_reads_controller_runs_and_parent_folders() {
     assert!(ctl.join("fit.json").is_file());
 }
 
-/// End to end and the slowest test here (three short simulations + four fixtures).
+/// End to end and the slowest test here (three short simulations, four controller runs and
+/// four fixtures).
 #[test]
 fn reproduce_runs_end_to_end_short() {
     // Guards `reproduce`: simulations, fixtures, comparison and reproduce.md with the thesis
@@ -378,7 +379,14 @@ fn reproduce_runs_end_to_end_short() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let df = read_parquet(&out.join("comparison").join("comparison.parquet"));
-    assert_eq!(df.height(), 3 + 4, "3 simulations + 4 fixtures");
+    assert_eq!(
+        df.height(),
+        3 + 4 + 4,
+        "3 simulations + 4 controller runs (open/closed loop, free and in the tube) + 4 fixtures"
+    );
+    let kinds = df.column("kind").expect("kind").str().expect("str").clone();
+    let controllers = kinds.iter().filter(|k| *k == Some("controller")).count();
+    assert_eq!(controllers, 4, "controller runs in the comparison");
     let md = std::fs::read_to_string(out.join("reproduce.md")).expect("reproduce.md");
     for thesis in [
         "0.17 / 0.12 / 0.078",
