@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::error::IngestError;
 use crate::load::{
-    LoadOptions, LoadedTrial, SourceFormat, load_mcap, mean, median, resolve_meta,
+    LoadOptions, LoadedTrial, SourceFormat, load_mcap, mean, median, read_sidecar, resolve_meta,
     trial_from_export,
 };
 use crate::mcap_io::is_mcap_file;
@@ -181,20 +181,7 @@ pub fn inspect_with(
     options: &LoadOptions,
 ) -> Result<InspectReport, IngestError> {
     if is_mcap_file(export) {
-        let sidecar = match meta_path {
-            Some(p) => Some(p.to_path_buf()),
-            None => crate::TrialMeta::sidecar_for(export),
-        };
-        let sidecar = match sidecar {
-            Some(path) => {
-                let text = std::fs::read_to_string(&path).map_err(|source| IngestError::Io {
-                    path: path.clone(),
-                    source,
-                })?;
-                Some((path, text))
-            }
-            None => None,
-        };
+        let sidecar = read_sidecar(export, meta_path)?;
         let (trial, raw) = load_mcap(export, Vec::new(), sidecar, options)?;
         return Ok(InspectReport::new(&trial, &raw.table));
     }

@@ -110,25 +110,30 @@ pub fn load_trial_with(
     options: &LoadOptions,
 ) -> Result<LoadedTrial, IngestError> {
     if is_mcap_file(export) {
-        let sidecar = match meta_path {
-            Some(path) => Some(path.to_path_buf()),
-            None => TrialMeta::sidecar_for(export),
-        };
-        let sidecar = match sidecar {
-            Some(path) => {
-                let text = std::fs::read_to_string(&path).map_err(|source| IngestError::Io {
-                    path: path.clone(),
-                    source,
-                })?;
-                Some((path, text))
-            }
-            None => None,
-        };
+        let sidecar = read_sidecar(export, meta_path)?;
         return load_mcap(export, Vec::new(), sidecar, options).map(|(trial, _)| trial);
     }
     let (meta, meta_source) = resolve_meta(export, meta_path)?;
     let raw = read_winanalyze_file(export)?;
     trial_from_export(&raw, export, meta, meta_source)
+}
+
+/// The sidecar of `export` as a metadata layer (path and text): `meta_path` if given, else
+/// [`TrialMeta::sidecar_for`]; `None` when there is none.
+pub fn read_sidecar(
+    export: &Path,
+    meta_path: Option<&Path>,
+) -> Result<Option<(PathBuf, String)>, IngestError> {
+    let path = match meta_path {
+        Some(path) => Some(path.to_path_buf()),
+        None => TrialMeta::sidecar_for(export),
+    };
+    path.map(|path| {
+        std::fs::read_to_string(&path)
+            .map(|text| (path.clone(), text))
+            .map_err(|source| IngestError::Io { path, source })
+    })
+    .transpose()
 }
 
 /// Reads an MCAP trial. Metadata layers, outermost first: `defaults` (e.g. the

@@ -96,16 +96,6 @@ fn input_kind(path: &Path) -> &'static str {
     }
 }
 
-fn read_text(path: &Path) -> Result<String, PipelineError> {
-    std::fs::read_to_string(path).map_err(|source| {
-        peristalsis_ingest::IngestError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
-        .into()
-    })
-}
-
 fn toml_record(path: &Path, text: &str) -> Result<BTreeMap<String, String>, PipelineError> {
     // Validate as a sidecar first so errors name the file and the key.
     TrialMeta::from_toml_str(text, path)?;
@@ -116,11 +106,6 @@ fn toml_record(path: &Path, text: &str) -> Result<BTreeMap<String, String>, Pipe
         })
     })?;
     Ok(toml_to_record(&table))
-}
-
-fn sidecar_of(input: &Path, meta: Option<&Path>) -> Option<PathBuf> {
-    meta.map(Path::to_path_buf)
-        .or_else(|| TrialMeta::sidecar_for(input))
 }
 
 /// The canonical tracks as a metre table with an identity calibration.
@@ -161,25 +146,24 @@ fn table_from_tracks(tracks: &Tracks) -> WinAnalyzeExport {
 
 fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
     let input = &args.input;
-    let sidecar = sidecar_of(input, args.meta.as_deref());
+    // Read once; each branch uses it as a layer, a record or both.
+    let sidecar = peristalsis_ingest::read_sidecar(input, args.meta.as_deref())?;
+    let sidecar_record = match &sidecar {
+        Some((path, text)) => toml_record(path, text)?,
+        None => BTreeMap::new(),
+    };
     match input_kind(input) {
         "mcap" => {
-            let sidecar_layer = match &sidecar {
-                Some(p) => Some((p.clone(), read_text(p)?)),
-                None => None,
-            };
             let (trial, raw) = peristalsis_ingest::load_mcap(
                 input,
                 Vec::new(),
-                sidecar_layer.clone(),
+                sidecar,
                 &LoadOptions {
                     salvage: args.salvage,
                 },
             )?;
             let mut record = raw.trial_record.clone().unwrap_or_default();
-            if let Some((path, text)) = &sidecar_layer {
-                record.extend(toml_record(path, text)?);
-            }
+            record.extend(sidecar_record);
             Ok(Source {
                 table: raw.table,
                 record,
@@ -188,10 +172,7 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
         }
         "parquet" => {
             let tracks = read_tracks_parquet(input)?;
-            let mut record = match &sidecar {
-                Some(p) => toml_record(p, &read_text(p)?)?,
-                None => BTreeMap::new(),
-            };
+            let mut record = sidecar_record;
             // The table is already calibrated: metres, +x forward, head first.
             for key in [
                 "calibration.metres_per_unit",
@@ -218,16 +199,14 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
         }
         _ => {
             let table = peristalsis_ingest::read_winanalyze_file(input)?;
-            let (meta, meta_source) =
-                peristalsis_ingest::resolve_meta(input, args.meta.as_deref())?;
-            let record = match &meta_source {
-                Some(p) => toml_record(p, &read_text(p)?)?,
-                None => BTreeMap::new(),
+            let meta = match &sidecar {
+                Some((path, text)) => TrialMeta::from_toml_str(text, path)?,
+                None => TrialMeta::default(),
             };
-            let trial_id = meta.trial_id.clone().unwrap_or_else(|| stem(input));
+            let trial_id = meta.trial_id.unwrap_or_else(|| stem(input));
             Ok(Source {
                 table,
-                record,
+                record: sidecar_record,
                 trial_id,
             })
         }
