@@ -8,8 +8,10 @@
 
 use std::time::{Duration, Instant};
 
+use peristalsis_models::controller::noise::NormalRng;
 use peristalsis_models::controller::{
-    ControllerParams, Noise, RunOptions, StateArray, SweepOptions, linspace, run, sweep,
+    ControllerParams, Noise, RunOptions, StateArray, SweepOptions, linspace, run, run_observed,
+    sweep,
 };
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -32,6 +34,29 @@ fn env_usize(name: &str, default: usize) -> usize {
 
 fn main() {
     let runs = env_usize("BENCH_RUNS", 21);
+    // `BENCH_PROFILE=1`: only the observed noise-free run, repeated, for `perf record`.
+    if env_usize("BENCH_PROFILE", 0) == 1 {
+        let quiet = RunOptions {
+            steps: 1800,
+            noise: Noise::Off,
+        };
+        let params = ControllerParams::closed_loop();
+        let mut times = Vec::with_capacity(runs);
+        let mut last = 0.0;
+        for _ in 0..runs {
+            let t0 = Instant::now();
+            run_observed(&params, &quiet, |step| {
+                last += step.state(StateArray::Lml)[75]
+            })
+            .expect("run");
+            times.push(t0.elapsed());
+        }
+        println!(
+            "observed noise-free run: median {:.2} ms [check {last:.3}]",
+            median(times).as_secs_f64() * 1e3
+        );
+        return;
+    }
     let params = ControllerParams::closed_loop();
     let opts = RunOptions {
         steps: 1800,
@@ -47,6 +72,38 @@ fn main() {
     }
     println!(
         "controller run, 1800 steps, 150 elements: median {:.2} ms (min {:.2}) over {runs} runs (target < 20 ms) [check {check:.3}]",
+        median(times.clone()).as_secs_f64() * 1e3,
+        min(&times).as_secs_f64() * 1e3
+    );
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        let mut last = 0.0;
+        run_observed(&params, &opts, |step| {
+            last = step.state(StateArray::Lml)[75]
+        })
+        .expect("run");
+        times.push(t0.elapsed());
+        check += last;
+    }
+    println!(
+        "controller run, 1800 steps, noise on, observed without recording: median {:.2} ms (min {:.2}) [check {check:.3}]",
+        median(times.clone()).as_secs_f64() * 1e3,
+        min(&times).as_secs_f64() * 1e3
+    );
+    let mut times = Vec::with_capacity(runs);
+    let mut buf = vec![0.0; 900];
+    for seed in 0..runs {
+        let t0 = Instant::now();
+        let mut rng = NormalRng::new(seed as u64);
+        for _ in 0..1800 {
+            rng.fill(&mut buf);
+            check += buf[7];
+        }
+        times.push(t0.elapsed());
+    }
+    println!(
+        "noise of one run, 1800 x 900 normals: median {:.2} ms (min {:.2}) [check {check:.3}]",
         median(times.clone()).as_secs_f64() * 1e3,
         min(&times).as_secs_f64() * 1e3
     );

@@ -18,7 +18,8 @@ use super::kernels::{Conv, boundary_lr, long_flat_offset_hat, mech_boundary, sig
 use super::lookup::KinLookup;
 use super::noise::{NOISE_ROWS, NormalRng};
 use super::params::ControllerParams;
-use super::schedule::ResolvedBlend;
+use super::schedule::{ResolvedBlend, TubeSchedule};
+use super::simd;
 use super::spectral::{Spectral, fft_len};
 use rustfft::num_complex::Complex;
 
@@ -126,7 +127,11 @@ pub struct ControllerRun {
     pub wie_left: Vec<f64>,
     /// `WieRight` used at each step.
     pub wie_right: Vec<f64>,
-    data: [Vec<f64>; 8],
+    /// The eight arrays in [`StateArray::ALL`] order, one after the other, in one
+    /// allocation: a single large block is reused by the allocator from one run to the
+    /// next, where eight smaller ones were returned to the system and paged in again
+    /// (12 ms of page faults per run on the benchmark machine).
+    data: Vec<f64>,
 }
 
 impl ControllerRun {
@@ -165,19 +170,20 @@ impl ControllerRun {
             time,
             wie_left,
             wie_right,
-            data: arrays,
+            data: arrays.concat(),
         })
     }
 
     /// The whole array, `steps x n_elements` row-major.
     pub fn array(&self, a: StateArray) -> &[f64] {
-        &self.data[a.index()]
+        let len = self.steps * self.n_elements;
+        &self.data[a.index() * len..(a.index() + 1) * len]
     }
 
     /// The array after step `s + 1` (0-based row `s`).
     pub fn row(&self, a: StateArray, s: usize) -> &[f64] {
         let n = self.n_elements;
-        &self.data[a.index()][s * n..(s + 1) * n]
+        &self.array(a)[s * n..(s + 1) * n]
     }
 
     /// Sum over the elements after step `s + 1` (the checkpoints).
@@ -187,14 +193,13 @@ impl ControllerRun {
 
     /// `value[step][element]` accessor.
     pub fn get(&self, a: StateArray, s: usize, e: usize) -> f64 {
-        self.data[a.index()][s * self.n_elements + e]
+        self.array(a)[s * self.n_elements + e]
     }
 }
 
 /// Runs the controller: validates `params`, builds kernels and the look-up table, and
 /// records every step.
 pub fn run(params: &ControllerParams, opts: &RunOptions) -> Result<ControllerRun, ControllerError> {
-    let mut engine = Engine::new(params)?;
     let n = params.worm_length;
     let steps = opts.steps;
     let mut rec = ControllerRun {
@@ -204,17 +209,58 @@ pub fn run(params: &ControllerParams, opts: &RunOptions) -> Result<ControllerRun
         time: Vec::with_capacity(steps),
         wie_left: Vec::with_capacity(steps),
         wie_right: Vec::with_capacity(steps),
-        data: std::array::from_fn(|_| Vec::with_capacity(steps * n)),
+        data: vec![0.0; StateArray::ALL.len() * steps * n],
     };
-    engine.run(opts, |e, t, (wl, wr)| {
-        rec.time.push(t);
-        rec.wie_left.push(wl);
-        rec.wie_right.push(wr);
+    let mut s = 0;
+    run_observed(params, opts, |step| {
+        rec.time.push(step.time);
+        rec.wie_left.push(step.wie_left);
+        rec.wie_right.push(step.wie_right);
         for a in StateArray::ALL {
-            rec.data[a.index()].extend_from_slice(e.state(a));
+            let at = (a.index() * steps + s) * n;
+            rec.data[at..at + n].copy_from_slice(step.state(a));
         }
+        s += 1;
     })?;
     Ok(rec)
+}
+
+/// The state after one step, lent to [`run_observed`]'s callback.
+#[derive(Debug, Clone, Copy)]
+pub struct StepView<'a> {
+    engine: &'a Engine,
+    /// The loop variable `t` of the step.
+    pub time: f64,
+    /// `WieLeft` used in the step.
+    pub wie_left: f64,
+    /// `WieRight` used in the step.
+    pub wie_right: f64,
+}
+
+impl StepView<'_> {
+    /// An array after the step, element 1 first.
+    pub fn state(&self, a: StateArray) -> &[f64] {
+        self.engine.state(a)
+    }
+}
+
+/// Runs the controller like [`run`] but hands each step's state to `observe` instead of
+/// recording it: for measures that need a few arrays or a summary (a sweep cell keeps one
+/// array after the transients), without the memory of a full recording.
+pub fn run_observed(
+    params: &ControllerParams,
+    opts: &RunOptions,
+    mut observe: impl FnMut(StepView<'_>),
+) -> Result<(), ControllerError> {
+    let mut engine = Engine::new(params)?;
+    engine.run(opts, |engine, time, (wie_left, wie_right)| {
+        observe(StepView {
+            engine,
+            time,
+            wie_left,
+            wie_right,
+        })
+    })
 }
 
 /// Working state of a run. The six population arrays live in zero-padded buffers (the
@@ -242,14 +288,13 @@ pub(crate) struct Engine {
     pop: [Vec<f64>; 6],
     lml: Vec<f64>,
     hml: Vec<f64>,
-    /// Scratch inputs: negative and positive parts of LMLNormalized,
-    /// (IHoopRight + IHoopLeft)/2, (IRight + ILeft)/2.
-    tmp: [Vec<f64>; 4],
+    /// Scratch inputs: negative and positive parts of LMLNormalized.
+    tmp: [Vec<f64>; 2],
     /// Padded posture LML (input of the direct `Ehat` convolution).
     post: Vec<f64>,
-    /// Spectra of `ELong + i EHoop`, `ihavg + i iavg`, `ILeft + i IHoopLeft`,
-    /// `IRight + i IHoopRight`, `lneg + i lpos`, and the product buffer.
-    spec: [Vec<Complex<f64>>; 6],
+    /// Spectra of `ELong + i EHoop`, `ILeft + i IHoopLeft`, `IRight + i IHoopRight`,
+    /// `lneg + i lpos`, and the product buffer.
+    spec: [Vec<Complex<f64>>; 5],
     /// Convolution outputs (see `step`).
     c: [Vec<f64>; 11],
     deriv: [Vec<f64>; 6],
@@ -303,7 +348,11 @@ impl Engine {
             lml: vec![p.init_lml; n],
             hml: vec![p.init_hml; n],
             tmp: std::array::from_fn(|_| vec![0.0; n]),
-            post: padded(0.0),
+            post: {
+                let mut b = padded(0.0);
+                b.resize(n + 2 * r + Conv::tail_room(n), 0.0);
+                b
+            },
             spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             c: std::array::from_fn(|_| vec![0.0; n]),
             deriv: std::array::from_fn(|_| vec![0.0; n]),
@@ -366,14 +415,16 @@ impl Engine {
                 }
                 _ => false,
             };
-            self.step(t, wie, noisy);
+            simd::engine_step(self, t, wie, noisy);
             after(self, t, wie);
         }
         Ok(())
     }
 
-    /// One appendix step at time `t`.
-    fn step(&mut self, t: f64, (wl, wr): (f64, f64), noisy: bool) {
+    /// One appendix step at time `t`. Inlined into [`simd::engine_step`]'s two copies
+    /// (baseline and AVX2 + FMA).
+    #[inline(always)]
+    pub(crate) fn step_impl(&mut self, t: f64, (wl, wr): (f64, f64), noisy: bool) {
         let n = self.n;
         let r = self.r;
         let p = &self.p;
@@ -383,23 +434,19 @@ impl Engine {
         // multiplied by zero: skip them (adding the signed zeros they give changes nothing).
         let sensing = p.sense_strength != 0.0 && sense.iter().any(|&s| s != 0.0);
 
-        // The convolution inputs.
+        // The stretch inputs.
         {
-            let [lneg, lpos, ih_avg, i_avg] = &mut self.tmp;
-            let pop = &self.pop;
-            for i in 0..n {
-                let v = self.lml[i] - p.lml_offset;
-                lneg[i] = v.min(0.0);
-                lpos[i] = v.max(0.0);
-                ih_avg[i] = (pop[IHR][r + i] + pop[IHL][r + i]) / 2.0;
-                i_avg[i] = (pop[IR][r + i] + pop[IL][r + i]) / 2.0;
+            let [lneg, lpos] = &mut self.tmp;
+            for ((neg, pos), l) in lneg.iter_mut().zip(lpos.iter_mut()).zip(&self.lml) {
+                let v = l - p.lml_offset;
+                *neg = v.min(0.0);
+                *pos = v.max(0.0);
             }
         }
         let pop = |k: usize| &self.pop[k][r..r + n];
-        let [z_e, z_avg, z_left, z_right, z_l, prod] = &mut self.spec;
+        let [z_e, z_left, z_right, z_l, prod] = &mut self.spec;
         let sp = &mut self.spectral;
         sp.forward_pair(pop(EL), pop(EH), z_e);
-        sp.forward_pair(&self.tmp[2], &self.tmp[3], z_avg);
         sp.forward_pair(pop(IL), pop(IHL), z_left);
         sp.forward_pair(pop(IR), pop(IHR), z_right);
         let [
@@ -422,10 +469,16 @@ impl Engine {
         sp.inverse_pair(prod, c_el, c_eh);
         // The descending and cross inhibition of ELong (real part) and EHoop (imaginary):
         // WieCross EhatLarge * ihavg + WieLeft IhatLeft * ILeft + WieRight IhatRight * IRight,
-        // and the same with iavg, IHoopLeft, IHoopRight.
+        // and the same with iavg, IHoopLeft, IHoopRight. The spectrum of
+        // `ihavg + i iavg = i conj(x)`, `x = (ILeft + IRight)/2 + i (IHoopLeft + IHoopRight)/2`,
+        // is `i conj(X[-k])`, and `X = (z_left + z_right)/2`: no FFT of its own.
         let wc = p.wie_cross;
-        for i in 0..prod.len() {
-            prod[i] = self.k_el[i] * z_avg[i] * wc
+        let len = prod.len();
+        for i in 0..len {
+            let j = (len - i) % len;
+            let x = (z_left[j] + z_right[j]) * 0.5;
+            let avg = Complex::new(x.im, x.re);
+            prod[i] = self.k_el[i] * avg * wc
                 + self.k_left[i] * z_left[i] * wl
                 + self.k_right[i] * z_right[i] * wr;
         }
@@ -446,8 +499,8 @@ impl Engine {
             }
             sp.inverse_pair(prod, c_lneg, c_lpos);
             // Ehat * LMLNormalized, by linearity.
-            for i in 0..n {
-                c_ln[i] = c_lneg[i] + c_lpos[i];
+            for ((o, a), b) in c_ln.iter_mut().zip(c_lneg.iter()).zip(c_lpos.iter()) {
+                *o = a + b;
             }
         } else {
             c_lneg.fill(0.0);
@@ -457,30 +510,46 @@ impl Engine {
 
         let (alpha, cpg, ss) = (p.alpha, p.cpg_strength, p.sense_strength);
         // Sigmoid arguments first (a loop LLVM vectorises), then the exponentials, then the
-        // derivatives: keeps the scalar libm calls out of the arithmetic.
-        let [a_el, a_eh, a_ir, a_il, a_ihr, a_ihl] = &mut self.deriv;
-        for i in 0..n {
-            let gi = g[i];
-            let sg = ss * sense[i];
-            let net = cpg * (p.wee_long * gi * c_el[i] - inh_el[i]);
-            let sens = sg * (-p.we_lml * c_ln[i].min(0.0));
-            a_el[i] = alpha * (net + sens);
+        // derivatives. Every slice is cut to exactly `n` so that the loops carry no bounds
+        // checks, which would keep them scalar.
+        {
+            let (g, sense) = (&g[..n], &sense[..n]);
+            let (c_el, c_eh, inh_el, inh_eh) = (&c_el[..n], &c_eh[..n], &inh_el[..n], &inh_eh[..n]);
+            let (c_ir_c, c_il_c, c_ihr_c, c_ihl_c) =
+                (&c_ir_c[..n], &c_il_c[..n], &c_ihr_c[..n], &c_ihl_c[..n]);
+            let (c_lneg, c_lpos, c_ln) = (&c_lneg[..n], &c_lpos[..n], &c_ln[..n]);
+            let [a_el, a_eh, a_ir, a_il, a_ihr, a_ihl] = &mut self.deriv;
+            let (a_el, a_eh, a_ir, a_il, a_ihr, a_ihl) = (
+                &mut a_el[..n],
+                &mut a_eh[..n],
+                &mut a_ir[..n],
+                &mut a_il[..n],
+                &mut a_ihr[..n],
+                &mut a_ihl[..n],
+            );
+            for i in 0..n {
+                let gi = g[i];
+                let sg = ss * sense[i];
+                let net = cpg * (p.wee_long * gi * c_el[i] - inh_el[i]);
+                let sens = sg * (-p.we_lml * c_ln[i].min(0.0));
+                a_el[i] = alpha * (net + sens);
 
-            let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_ir_c[i]);
-            a_ir[i] = alpha * (net + sg * (-wl * c_lneg[i]));
+                let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_ir_c[i]);
+                a_ir[i] = alpha * (net + sg * (-wl * c_lneg[i]));
 
-            let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_il_c[i]);
-            a_il[i] = alpha * (net + sg * (-wr * c_lneg[i]));
+                let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_il_c[i]);
+                a_il[i] = alpha * (net + sg * (-wr * c_lneg[i]));
 
-            let net = cpg * (p.wee_hoop * gi * c_eh[i] - inh_eh[i]);
-            let sens = sg * (p.we_lml * c_ln[i].max(0.0));
-            a_eh[i] = alpha * (net + sens);
+                let net = cpg * (p.wee_hoop * gi * c_eh[i] - inh_eh[i]);
+                let sens = sg * (p.we_lml * c_ln[i].max(0.0));
+                a_eh[i] = alpha * (net + sens);
 
-            let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihr_c[i]);
-            a_ihr[i] = alpha * (net + sg * (wl * c_lpos[i]));
+                let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihr_c[i]);
+                a_ihr[i] = alpha * (net + sg * (wl * c_lpos[i]));
 
-            let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihl_c[i]);
-            a_ihl[i] = alpha * (net + sg * (wr * c_lpos[i]));
+                let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihl_c[i]);
+                a_ihl[i] = alpha * (net + sg * (wr * c_lpos[i]));
+            }
         }
         for d in self.deriv.iter_mut() {
             for v in d.iter_mut() {
@@ -489,42 +558,63 @@ impl Engine {
         }
         for (k, d) in self.deriv.iter_mut().enumerate() {
             let x = &self.pop[k][r..r + n];
-            if k == EH {
-                for i in 0..n {
-                    d[i] = (-x[i] + d[i]) / p.te;
+            let d = &mut d[..n];
+            // Dividing by a time constant of 1 is exact: skipping it keeps the bits and
+            // saves a vector division per element (the presets have te = ti = 1).
+            let (first, second) = if k == EH { (p.te, 1.0) } else { (p.ti, p.tau) };
+            match (first == 1.0, second == 1.0) {
+                (true, true) => {
+                    for (d, x) in d.iter_mut().zip(x) {
+                        *d -= x;
+                    }
                 }
-            } else {
-                for i in 0..n {
-                    d[i] = (-x[i] + d[i]) / p.ti / p.tau;
+                (true, false) => {
+                    for (d, x) in d.iter_mut().zip(x) {
+                        *d = (-x + *d) / second;
+                    }
+                }
+                (false, true) => {
+                    for (d, x) in d.iter_mut().zip(x) {
+                        *d = (-x + *d) / first;
+                    }
+                }
+                (false, false) => {
+                    for (d, x) in d.iter_mut().zip(x) {
+                        *d = (-x + *d) / first / second;
+                    }
                 }
             }
         }
 
         if p.soft_end_boundary {
-            for i in 0..n {
-                let b = self.blr[i];
-                self.pop[EL][r + i] *= b;
-                self.pop[EH][r + i] *= b;
-                self.hml[i] *= b;
-                self.lml[i] *= b;
+            let blr = &self.blr[..n];
+            let [el, eh, ..] = &mut self.pop;
+            for (((x, y), h), (l, b)) in el[r..r + n]
+                .iter_mut()
+                .zip(&mut eh[r..r + n])
+                .zip(self.hml.iter_mut())
+                .zip(self.lml.iter_mut().zip(blr))
+            {
+                *x *= b;
+                *y *= b;
+                *h *= b;
+                *l *= b;
             }
         }
 
         let dt = p.dt;
         let sdt = dt.sqrt();
         for (k, d) in self.deriv.iter().enumerate() {
-            let x = &mut self.pop[k][r..r + n];
-            for i in 0..n {
-                x[i] += d[i] * dt;
+            for (x, d) in self.pop[k][r..r + n].iter_mut().zip(d) {
+                *x += d * dt;
             }
         }
         if noisy {
             for (row, &slot) in NOISE_SLOT.iter().enumerate() {
                 let amp = if slot == EL || slot == EH { p.ne } else { p.ni };
                 let z = &self.noise[row * n..(row + 1) * n];
-                let x = &mut self.pop[slot][r..r + n];
-                for i in 0..n {
-                    x[i] += sdt * z[i] * amp;
+                for (x, z) in self.pop[slot][r..r + n].iter_mut().zip(z) {
+                    *x += sdt * z * amp;
                 }
             }
         }
@@ -544,18 +634,40 @@ impl Engine {
         let post = &mut self.post;
         post[r] = self.lml[0];
         post[r + n - 1] = self.lml[n - 1];
-        for i in 1..n - 1 {
-            let v = self.lookup.lookup(self.pop[EL][r + i], self.pop[EH][r + i]);
-            post[r + i] = if p.tube.constrained(i + 1, t) {
-                v.max(p.min_length)
-            } else {
-                v
-            };
+        let (el, eh) = (&self.pop[EL][r..r + n], &self.pop[EH][r..r + n]);
+        let lookup = &self.lookup;
+        let inner = post[r + 1..r + n - 1]
+            .iter_mut()
+            .zip(&el[1..n - 1])
+            .zip(&eh[1..n - 1])
+            .enumerate();
+        match &p.tube {
+            TubeSchedule::Everywhere => {
+                for (_, ((o, &e), &h)) in inner {
+                    *o = lookup.lookup(e, h).max(p.min_length);
+                }
+            }
+            TubeSchedule::Off => {
+                for (_, ((o, &e), &h)) in inner {
+                    *o = lookup.lookup(e, h);
+                }
+            }
+            tube => {
+                for (i, ((o, &e), &h)) in inner {
+                    let v = lookup.lookup(e, h);
+                    // Element i + 2 in the appendix's 1-based numbering.
+                    *o = if tube.constrained(i + 2, t) {
+                        v.max(p.min_length)
+                    } else {
+                        v
+                    };
+                }
+            }
         }
         self.ehat.apply(post, &mut self.lml);
-        for i in 0..n {
-            let half = self.lml[i] / 2.0;
-            self.hml[i] = 2.0 * (0.5f64 * 0.5 - half * half).sqrt() * self.mech[i];
+        for ((h, &l), &m) in self.hml.iter_mut().zip(&self.lml).zip(&self.mech) {
+            let half = l / 2.0;
+            *h = 2.0 * (0.5f64 * 0.5 - half * half).sqrt() * m;
         }
     }
 }

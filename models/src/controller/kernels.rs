@@ -4,9 +4,11 @@
 //! appendix's 1-based ones; the vectors here are 0-based (`v[i - 1]`).
 
 /// Appendix `Sigmoid`: `(1/(1 + exp(-(7x - 3))) - 1/(1 + exp(3))) * 1.05`, the generalized
-/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1.0002)`).
+/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1.0002)`). `exp` is
+/// [`super::fastmath::exp`] (within 2 ulp of libm), so the engine's loops vectorise.
+#[inline(always)]
 pub fn sigmoid(x: f64) -> f64 {
-    (1.0 / (1.0 + (-(x * 7.0 - 3.0)).exp()) - SIGMOID_OFFSET) * 1.05
+    (1.0 / (1.0 + super::fastmath::exp(-(x * 7.0 - 3.0))) - SIGMOID_OFFSET) * 1.05
 }
 
 /// `1/(1 + exp(3))`, the offset that puts `sigmoid(0)` at zero.
@@ -68,40 +70,35 @@ impl Conv {
         }
     }
 
+    /// Extra zeros [`Conv::apply`] wants after a padded input of `n` samples so that every
+    /// output block, the last one included, runs the vectorised loop.
+    pub(crate) fn tail_room(n: usize) -> usize {
+        n.next_multiple_of(BLOCK) - n
+    }
+
     /// `out[i] = conv(u, kernel, 'same')[i]`, where `padded` is `u` with `len(kernel)/2`
-    /// zeros on both sides (`padded.len() == out.len() + len(kernel) - 1`). The sum runs
-    /// over even and odd taps separately, added at the end.
-    #[inline]
+    /// zeros before and at least as many after (`padded.len() >= out.len() + len(kernel) -
+    /// 1`; with [`Conv::tail_room`] more, the last partial block is computed whole into a
+    /// scratch block instead of one output at a time). The sum runs over even and odd taps
+    /// separately, added at the end.
+    #[inline(always)]
     pub(crate) fn apply(&self, padded: &[f64], out: &mut [f64]) {
         let k = &self.rev;
         let n = out.len();
-        debug_assert_eq!(padded.len(), n + k.len() - 1);
-        let pairs = k.len() / 2;
+        debug_assert!(padded.len() >= n + k.len() - 1);
         let mut i = 0;
         while i + BLOCK <= n {
-            let mut even = [0.0f64; BLOCK];
-            let mut odd = [0.0f64; BLOCK];
-            let src = &padded[i..i + BLOCK + k.len() - 1];
-            for s in 0..pairs {
-                let (k0, k1) = (k[2 * s], k[2 * s + 1]);
-                let w0 = &src[2 * s..2 * s + BLOCK];
-                let w1 = &src[2 * s + 1..2 * s + 1 + BLOCK];
-                for b in 0..BLOCK {
-                    even[b] += k0 * w0[b];
-                    odd[b] += k1 * w1[b];
-                }
-            }
-            if k.len() % 2 == 1 {
-                let s = k.len() - 1;
-                let w = &src[s..s + BLOCK];
-                for b in 0..BLOCK {
-                    even[b] += k[s] * w[b];
-                }
-            }
-            for b in 0..BLOCK {
-                out[i + b] = even[b] + odd[b];
-            }
+            let block = self.block(&padded[i..i + BLOCK + k.len() - 1]);
+            out[i..i + BLOCK].copy_from_slice(&block);
             i += BLOCK;
+        }
+        if i == n {
+            return;
+        }
+        if padded.len() >= i + BLOCK + k.len() - 1 {
+            let block = self.block(&padded[i..i + BLOCK + k.len() - 1]);
+            out[i..].copy_from_slice(&block[..n - i]);
+            return;
         }
         for (o, j) in out[i..].iter_mut().zip(i..) {
             let mut acc = 0.0;
@@ -110,6 +107,36 @@ impl Conv {
             }
             *o = acc;
         }
+    }
+
+    /// `BLOCK` outputs from `src = padded[i .. i + BLOCK + len(kernel) - 1]`.
+    #[inline(always)]
+    fn block(&self, src: &[f64]) -> [f64; BLOCK] {
+        let k = &self.rev;
+        let pairs = k.len() / 2;
+        let mut even = [0.0f64; BLOCK];
+        let mut odd = [0.0f64; BLOCK];
+        for s in 0..pairs {
+            let (k0, k1) = (k[2 * s], k[2 * s + 1]);
+            let w0 = &src[2 * s..2 * s + BLOCK];
+            let w1 = &src[2 * s + 1..2 * s + 1 + BLOCK];
+            for b in 0..BLOCK {
+                even[b] += k0 * w0[b];
+                odd[b] += k1 * w1[b];
+            }
+        }
+        if k.len() % 2 == 1 {
+            let s = k.len() - 1;
+            let w = &src[s..s + BLOCK];
+            for b in 0..BLOCK {
+                even[b] += k[s] * w[b];
+            }
+        }
+        let mut out = [0.0f64; BLOCK];
+        for b in 0..BLOCK {
+            out[b] = even[b] + odd[b];
+        }
+        out
     }
 }
 

@@ -101,6 +101,7 @@ impl KinLookup {
     }
 
     /// `KinLookup(j, k)` with the appendix's 1-based indices.
+    #[inline(always)]
     pub fn get(&self, j: usize, k: usize) -> f64 {
         self.table[(j - 1) * self.res + (k - 1)]
     }
@@ -108,7 +109,7 @@ impl KinLookup {
     /// The appendix's look-up for one element: `jj = round(max(ELong * res, 1))`,
     /// `kk = round(max(EHoop * res, 1))` (MATLAB `round`, half away from zero), clamped to
     /// the table (the clip keeps E <= 1, so the clamp only guards against `MaxOutput > 1`).
-    #[inline]
+    #[inline(always)]
     pub fn lookup(&self, e_long: f64, e_hoop: f64) -> f64 {
         let r = self.res as f64;
         let jj = (e_long * r).max(1.0).round().min(r) as usize;

@@ -21,11 +21,13 @@
 
 pub mod body;
 pub mod engine;
+pub mod fastmath;
 pub mod kernels;
 pub mod lookup;
 pub mod noise;
 pub mod params;
 pub mod schedule;
+mod simd;
 mod spectral;
 pub mod sweep;
 pub mod waves;
@@ -33,7 +35,7 @@ pub mod waves;
 pub use body::{
     BodyKinematics, KinematicsOptions, MarkerOptions, MarkerTracks, body_kinematics, marker_tracks,
 };
-pub use engine::{ControllerRun, Noise, RunOptions, StateArray, run};
+pub use engine::{ControllerRun, Noise, RunOptions, StateArray, StepView, run, run_observed};
 pub use params::{ControllerParams, Preset};
 pub use schedule::{BlendProfile, Fig40Profile, TubeSchedule, WieSchedule, WieTestCycle};
 pub use sweep::{SweepOptions, SweepResult, linspace, sweep, sweep_with_progress};

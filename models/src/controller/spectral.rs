@@ -1,5 +1,5 @@
 //! FFT convolution of the engine's population arrays: the fifteen 65-tap `conv(.., 'same')`
-//! calls of one step as five forward and five inverse complex FFTs of length
+//! calls of one step as four forward and five inverse complex FFTs of length
 //! [`FFT_LEN`] (the same sums, reassociated).
 //!
 //! Two real signals ride in one complex FFT (`x + i y`); a product with the spectrum of a
@@ -7,14 +7,16 @@
 //! separating. Inhibition terms that enter a derivative as a sum (`WieCross`, `WieLeft`,
 //! `WieRight` terms of eq. 8-2) are summed in the frequency domain before one inverse.
 //!
-//! The scalar planner of `rustfft` is used on purpose: no runtime CPU dispatch, so a run is
-//! bit-identical on every x86-64 (and other) machine.
+//! `rustfft`'s planner picks its AVX (or SSE, NEON) code at run time. Runs repeat bit for
+//! bit on one machine and on machines with the same SIMD level; between levels (an x86-64
+//! without AVX against one with it) the sums differ in the last bits (about 1e-16
+//! relative, 1e-12 absolute after 1800 steps: the bound of the engine's reference test).
 
 use std::fmt;
 use std::sync::Arc;
 
 use rustfft::num_complex::Complex;
-use rustfft::{Fft, FftPlannerScalar};
+use rustfft::{Fft, FftPlanner};
 
 /// FFT length: circular convolution of 150 inputs with a 65-tap kernel aligned on its
 /// centre equals MATLAB `'same'` on outputs `0..150` when `len >= 150 + 32 = 182`
@@ -52,7 +54,7 @@ impl fmt::Debug for Spectral {
 
 impl Spectral {
     pub(crate) fn new(len: usize) -> Self {
-        let mut planner = FftPlannerScalar::<f64>::new();
+        let mut planner = FftPlanner::<f64>::new();
         let fwd = planner.plan_fft_forward(len);
         let inv = planner.plan_fft_inverse(len);
         let scratch_len = fwd
