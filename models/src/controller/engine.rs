@@ -14,7 +14,8 @@
 //!    `LML = conv(LML, Ehat, 'same')`, `HML = 2 sqrt(0.5^2 - (LML/2)^2) MechBoundaryCond`.
 
 use super::ControllerError;
-use super::kernels::{Conv, boundary_lr, long_flat_offset_hat, mech_boundary, sigmoid};
+use super::fastmath::{Fma, sigmoid_with};
+use super::kernels::{Conv, boundary_lr, long_flat_offset_hat, mech_boundary};
 use super::lookup::KinLookup;
 use super::noise::{NOISE_ROWS, NormalRng};
 use super::params::ControllerParams;
@@ -22,6 +23,7 @@ use super::schedule::{ResolvedBlend, TubeSchedule};
 use super::simd;
 use super::spectral::{Spectral, fft_len};
 use rustfft::num_complex::Complex;
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 /// The recorded arrays, with the appendix's names (`MovieStorage` slots 1-6, 8, 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -298,7 +300,62 @@ pub(crate) struct Engine {
     /// Convolution outputs (see `step`).
     c: [Vec<f64>; 11],
     deriv: [Vec<f64>; 6],
-    noise: Vec<f64>,
+}
+
+/// Where the time loop takes each step's noise from.
+enum Feed<'a> {
+    /// The noise-free branch.
+    Off,
+    /// `steps x 6 x n` normals supplied by the caller.
+    External(&'a [f64]),
+    /// A generator on this thread, filling one step's buffer at a time.
+    Inline(NormalRng, Vec<f64>),
+    /// Blocks of [`NOISE_BLOCK_STEPS`] steps from a generator on another core
+    /// ([`produce_noise`]); the same sequence as `Inline` with the same seed.
+    Thread {
+        filled: Receiver<Vec<f64>>,
+        empty: SyncSender<Vec<f64>>,
+        block: Vec<f64>,
+        pos: usize,
+    },
+}
+
+/// Steps of noise per block handed from the producer thread (230 kB at 150 elements: in
+/// L2, and few enough hand-overs that the channel costs nothing).
+const NOISE_BLOCK_STEPS: usize = 32;
+/// Filled blocks the producer may run ahead by.
+const NOISE_BLOCKS_IN_FLIGHT: usize = 2;
+
+/// Whether a seeded run draws its noise on a second thread: when a second core is there to
+/// run it, and the run is not itself one of many on a rayon pool (a sweep already keeps
+/// every core busy, and would only add threads). The draws are the same either way.
+fn noise_thread_worthwhile(steps: usize) -> bool {
+    steps >= 2 * NOISE_BLOCK_STEPS
+        && rayon::current_thread_index().is_none()
+        && std::thread::available_parallelism().is_ok_and(|c| c.get() > 1)
+}
+
+/// The producer of [`Feed::Thread`]: `steps` steps of noise from `NormalRng::new(seed)`, in
+/// blocks, reusing the blocks the consumer hands back. Stops when the consumer hangs up.
+fn produce_noise(
+    seed: u64,
+    steps: usize,
+    per_step: usize,
+    filled: &SyncSender<Vec<f64>>,
+    empty: &Receiver<Vec<f64>>,
+) {
+    let mut rng = NormalRng::new(seed);
+    let mut left = steps;
+    while left > 0 {
+        let k = left.min(NOISE_BLOCK_STEPS);
+        let mut block = empty.try_recv().unwrap_or_default();
+        block.resize(k * per_step, 0.0);
+        rng.fill(&mut block);
+        if filled.send(block).is_err() {
+            return;
+        }
+        left -= k;
+    }
 }
 
 const EL: usize = 0;
@@ -356,7 +413,6 @@ impl Engine {
             spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             c: std::array::from_fn(|_| vec![0.0; n]),
             deriv: std::array::from_fn(|_| vec![0.0; n]),
-            noise: vec![0.0; NOISE_ROWS * n],
             p: p.clone(),
             n,
             r,
@@ -381,41 +437,89 @@ impl Engine {
     ) -> Result<(), ControllerError> {
         let n = self.n;
         let per_step = NOISE_ROWS * n;
-        let mut rng = None;
+        let steps = opts.steps;
         match opts.noise {
-            Noise::Off => {}
-            Noise::Seeded(seed) => rng = Some(NormalRng::new(seed)),
+            Noise::Off => self.steps(steps, &mut Feed::Off, &mut after),
             Noise::External(data) => {
-                let needed = opts.steps * per_step;
+                let needed = steps * per_step;
                 if data.len() < needed {
                     return Err(ControllerError::NoiseTooShort {
                         got: data.len(),
                         needed,
-                        steps: opts.steps,
+                        steps,
                         n,
                     });
                 }
+                self.steps(steps, &mut Feed::External(data), &mut after)
+            }
+            Noise::Seeded(seed) if noise_thread_worthwhile(steps) => {
+                let (filled_tx, filled_rx) = sync_channel::<Vec<f64>>(NOISE_BLOCKS_IN_FLIGHT);
+                let (empty_tx, empty_rx) = sync_channel::<Vec<f64>>(NOISE_BLOCKS_IN_FLIGHT + 2);
+                std::thread::scope(|scope| {
+                    scope
+                        .spawn(move || produce_noise(seed, steps, per_step, &filled_tx, &empty_rx));
+                    let mut feed = Feed::Thread {
+                        filled: filled_rx,
+                        empty: empty_tx,
+                        block: Vec::new(),
+                        pos: 0,
+                    };
+                    // Dropping the feed (at the end or on an error) closes the channels, which
+                    // ends the producer before the scope joins it.
+                    self.steps(steps, &mut feed, &mut after)
+                })
+            }
+            Noise::Seeded(seed) => {
+                let rng = NormalRng::new(seed);
+                self.steps(
+                    steps,
+                    &mut Feed::Inline(rng, vec![0.0; per_step]),
+                    &mut after,
+                )
             }
         }
-        for s in 0..opts.steps {
+    }
+
+    /// The time loop, with each step's noise from `feed`.
+    fn steps(
+        &mut self,
+        steps: usize,
+        feed: &mut Feed<'_>,
+        after: &mut impl FnMut(&Engine, f64, (f64, f64)),
+    ) -> Result<(), ControllerError> {
+        let per_step = NOISE_ROWS * self.n;
+        for s in 0..steps {
             let t = 1.0 + s as f64 * self.p.dt;
             let wie = self
                 .p
                 .wie_schedule
                 .at(t, (self.p.wie_left, self.p.wie_right));
-            let noisy = match (&opts.noise, rng.as_mut()) {
-                (Noise::External(data), _) => {
-                    self.noise
-                        .copy_from_slice(&data[s * per_step..(s + 1) * per_step]);
-                    true
+            let z = match feed {
+                Feed::Off => None,
+                Feed::External(data) => Some(&data[s * per_step..(s + 1) * per_step]),
+                Feed::Inline(rng, buf) => {
+                    rng.fill(buf);
+                    Some(&buf[..])
                 }
-                (_, Some(g)) => {
-                    g.fill(&mut self.noise);
-                    true
+                Feed::Thread {
+                    filled,
+                    empty,
+                    block,
+                    pos,
+                } => {
+                    if *pos == block.len() {
+                        let next = filled.recv().map_err(|_| ControllerError::NoiseThread)?;
+                        // Hand the used block back for refilling (dropped if the producer
+                        // is done).
+                        let _ = empty.try_send(std::mem::replace(block, next));
+                        *pos = 0;
+                    }
+                    let z = &block[*pos..*pos + per_step];
+                    *pos += per_step;
+                    Some(z)
                 }
-                _ => false,
             };
-            simd::engine_step(self, t, wie, noisy);
+            simd::engine_step(self, t, wie, z);
             after(self, t, wie);
         }
         Ok(())
@@ -424,7 +528,12 @@ impl Engine {
     /// One appendix step at time `t`. Inlined into [`simd::engine_step`]'s two copies
     /// (baseline and AVX2 + FMA).
     #[inline(always)]
-    pub(crate) fn step_impl(&mut self, t: f64, (wl, wr): (f64, f64), noisy: bool) {
+    pub(crate) fn step_impl<F: Fma>(
+        &mut self,
+        t: f64,
+        (wl, wr): (f64, f64),
+        noise: Option<&[f64]>,
+    ) {
         let n = self.n;
         let r = self.r;
         let p = &self.p;
@@ -553,7 +662,7 @@ impl Engine {
         }
         for d in self.deriv.iter_mut() {
             for v in d.iter_mut() {
-                *v = sigmoid(*v);
+                *v = sigmoid_with::<F>(*v);
             }
         }
         for (k, d) in self.deriv.iter_mut().enumerate() {
@@ -609,10 +718,10 @@ impl Engine {
                 *x += d * dt;
             }
         }
-        if noisy {
+        if let Some(noise) = noise {
             for (row, &slot) in NOISE_SLOT.iter().enumerate() {
                 let amp = if slot == EL || slot == EH { p.ne } else { p.ni };
-                let z = &self.noise[row * n..(row + 1) * n];
+                let z = &noise[row * n..(row + 1) * n];
                 for (x, z) in self.pop[slot][r..r + n].iter_mut().zip(z) {
                     *x += sdt * z * amp;
                 }
@@ -664,7 +773,7 @@ impl Engine {
                 }
             }
         }
-        self.ehat.apply(post, &mut self.lml);
+        self.ehat.apply::<F>(post, &mut self.lml);
         for ((h, &l), &m) in self.hml.iter_mut().zip(&self.lml).zip(&self.mech) {
             let half = l / 2.0;
             *h = 2.0 * (0.5f64 * 0.5 - half * half).sqrt() * m;

@@ -5,10 +5,49 @@
 //! form with `mul_add`, exponent bits), so LLVM vectorises the loops that use them; under
 //! [`super::simd`]'s AVX2 + FMA dispatch that is four lanes with fused multiply-adds.
 //!
-//! `mul_add` is a correctly rounded fused multiply-add on every platform (a hardware
-//! instruction, or libm's `fma` where the CPU has none), so results are the same bits
-//! everywhere; only the speed differs. Accuracy against libm: within 2 ulp on the ranges
-//! used (tested below).
+//! Each function is generic over [`Fma`]: [`Fused`] (`mul_add`, one rounding) where the CPU
+//! fuses in hardware (the AVX2 + FMA copy, aarch64), [`Unfused`] (multiply, then add) on
+//! x86-64 CPUs without FMA, where `mul_add` would be a slow libm call. Runs on machines with
+//! FMA therefore give the same bits; without FMA the last bits differ. The un-suffixed
+//! public functions use [`Fused`]. Accuracy against libm: within 2 ulp on the ranges used
+//! (tested below, both modes).
+
+/// How `a * b + c` is evaluated in the polynomials.
+pub trait Fma {
+    /// `a * b + c`.
+    fn fma(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// One rounding: `a.mul_add(b, c)`.
+#[derive(Debug, Clone, Copy)]
+pub struct Fused;
+
+/// Two roundings: `a * b + c`.
+#[derive(Debug, Clone, Copy)]
+pub struct Unfused;
+
+impl Fma for Fused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+impl Fma for Unfused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// The mode of code compiled for the build's baseline CPU: fused where the baseline has
+/// FMA (aarch64, or x86-64 built with `target-feature=+fma`), unfused otherwise.
+#[cfg(any(target_arch = "aarch64", target_feature = "fma"))]
+pub type Baseline = Fused;
+/// The mode of code compiled for the build's baseline CPU: fused where the baseline has
+/// FMA (aarch64, or x86-64 built with `target-feature=+fma`), unfused otherwise.
+#[cfg(not(any(target_arch = "aarch64", target_feature = "fma")))]
+pub type Baseline = Unfused;
 
 /// `1.5 * 2^52`: adding it to `|x| < 2^51` rounds `x` to an integer (ties to even) held in
 /// the low mantissa bits, a branch-free `round` that vectorises without SSE4.1.
@@ -38,6 +77,12 @@ fn int_to_f64(n: i64) -> f64 {
 /// `[-708, 708]` (the normal range of the result); NaN stays NaN.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
+    exp_with::<Fused>(x)
+}
+
+/// [`exp`] in mode `F`.
+#[inline(always)]
+pub fn exp_with<F: Fma>(x: f64) -> f64 {
     let x = if x < -708.0 {
         -708.0
     } else if x > 708.0 {
@@ -45,25 +90,25 @@ pub fn exp(x: f64) -> f64 {
     } else {
         x
     };
-    let t = x.mul_add(LOG2_E, MAGIC);
+    let t = F::fma(x, LOG2_E, MAGIC);
     let n = t - MAGIC;
-    let r = (-n).mul_add(LN2_HI, x);
-    let r = (-n).mul_add(LN2_LO, r);
+    let r = F::fma(-n, LN2_HI, x);
+    let r = F::fma(-n, LN2_LO, r);
     // 1/k!, k = 13 down to 0.
     let mut p: f64 = 1.0 / 6_227_020_800.0;
-    p = p.mul_add(r, 1.0 / 479_001_600.0);
-    p = p.mul_add(r, 1.0 / 39_916_800.0);
-    p = p.mul_add(r, 1.0 / 3_628_800.0);
-    p = p.mul_add(r, 1.0 / 362_880.0);
-    p = p.mul_add(r, 1.0 / 40_320.0);
-    p = p.mul_add(r, 1.0 / 5_040.0);
-    p = p.mul_add(r, 1.0 / 720.0);
-    p = p.mul_add(r, 1.0 / 120.0);
-    p = p.mul_add(r, 1.0 / 24.0);
-    p = p.mul_add(r, 1.0 / 6.0);
-    p = p.mul_add(r, 0.5);
-    p = p.mul_add(r, 1.0);
-    p = p.mul_add(r, 1.0);
+    p = F::fma(p, r, 1.0 / 479_001_600.0);
+    p = F::fma(p, r, 1.0 / 39_916_800.0);
+    p = F::fma(p, r, 1.0 / 3_628_800.0);
+    p = F::fma(p, r, 1.0 / 362_880.0);
+    p = F::fma(p, r, 1.0 / 40_320.0);
+    p = F::fma(p, r, 1.0 / 5_040.0);
+    p = F::fma(p, r, 1.0 / 720.0);
+    p = F::fma(p, r, 1.0 / 120.0);
+    p = F::fma(p, r, 1.0 / 24.0);
+    p = F::fma(p, r, 1.0 / 6.0);
+    p = F::fma(p, r, 0.5);
+    p = F::fma(p, r, 1.0);
+    p = F::fma(p, r, 1.0);
     let scale = f64::from_bits(((magic_int(t) + 1023) as u64) << 52);
     p * scale
 }
@@ -73,6 +118,12 @@ pub fn exp(x: f64) -> f64 {
 /// odd series to `s^23` (truncation below 1e-18).
 #[inline(always)]
 pub fn ln_positive(u: f64) -> f64 {
+    ln_positive_with::<Fused>(u)
+}
+
+/// [`ln_positive`] in mode `F`.
+#[inline(always)]
+pub fn ln_positive_with<F: Fma>(u: f64) -> f64 {
     let bits = u.to_bits();
     let e = (bits >> 52) as i64 - 1023;
     let m = f64::from_bits((bits & MANTISSA) | ONE_BITS);
@@ -84,18 +135,18 @@ pub fn ln_positive(u: f64) -> f64 {
     let z = s * s;
     // 1/(2k + 1), k = 11 down to 0.
     let mut p: f64 = 1.0 / 23.0;
-    p = p.mul_add(z, 1.0 / 21.0);
-    p = p.mul_add(z, 1.0 / 19.0);
-    p = p.mul_add(z, 1.0 / 17.0);
-    p = p.mul_add(z, 1.0 / 15.0);
-    p = p.mul_add(z, 1.0 / 13.0);
-    p = p.mul_add(z, 1.0 / 11.0);
-    p = p.mul_add(z, 1.0 / 9.0);
-    p = p.mul_add(z, 1.0 / 7.0);
-    p = p.mul_add(z, 1.0 / 5.0);
-    p = p.mul_add(z, 1.0 / 3.0);
-    let ln_m = (2.0 * s).mul_add(z * p, 2.0 * s);
-    e.mul_add(LN2_HI, e.mul_add(LN2_LO, ln_m))
+    p = F::fma(p, z, 1.0 / 21.0);
+    p = F::fma(p, z, 1.0 / 19.0);
+    p = F::fma(p, z, 1.0 / 17.0);
+    p = F::fma(p, z, 1.0 / 15.0);
+    p = F::fma(p, z, 1.0 / 13.0);
+    p = F::fma(p, z, 1.0 / 11.0);
+    p = F::fma(p, z, 1.0 / 9.0);
+    p = F::fma(p, z, 1.0 / 7.0);
+    p = F::fma(p, z, 1.0 / 5.0);
+    p = F::fma(p, z, 1.0 / 3.0);
+    let ln_m = F::fma(2.0 * s, z * p, 2.0 * s);
+    F::fma(e, LN2_HI, F::fma(e, LN2_LO, ln_m))
 }
 
 /// `(cos 2 pi v, sin 2 pi v)` for `v` in `[0, 1)` (turns): `v = q/4 + w`, `|w| <= 1/8`,
@@ -103,32 +154,45 @@ pub fn ln_positive(u: f64) -> f64 {
 /// `q` quarter turns.
 #[inline(always)]
 pub fn cos_sin_turns(v: f64) -> (f64, f64) {
+    cos_sin_turns_with::<Fused>(v)
+}
+
+/// [`cos_sin_turns`] in mode `F`.
+#[inline(always)]
+pub fn cos_sin_turns_with<F: Fma>(v: f64) -> (f64, f64) {
     let t = (v * 4.0) + MAGIC;
     let q = magic_int(t);
-    let w = (t - MAGIC).mul_add(-0.25, v);
+    let w = F::fma(t - MAGIC, -0.25, v);
     let x = w * std::f64::consts::TAU;
     let x2 = x * x;
     // sin: (-1)^k / (2k + 1)!, k = 7 down to 0.
     let mut s: f64 = -1.0 / 1_307_674_368_000.0;
-    s = s.mul_add(x2, 1.0 / 6_227_020_800.0);
-    s = s.mul_add(x2, -1.0 / 39_916_800.0);
-    s = s.mul_add(x2, 1.0 / 362_880.0);
-    s = s.mul_add(x2, -1.0 / 5_040.0);
-    s = s.mul_add(x2, 1.0 / 120.0);
-    s = s.mul_add(x2, -1.0 / 6.0);
-    let sin = (x * x2).mul_add(s, x);
+    s = F::fma(s, x2, 1.0 / 6_227_020_800.0);
+    s = F::fma(s, x2, -1.0 / 39_916_800.0);
+    s = F::fma(s, x2, 1.0 / 362_880.0);
+    s = F::fma(s, x2, -1.0 / 5_040.0);
+    s = F::fma(s, x2, 1.0 / 120.0);
+    s = F::fma(s, x2, -1.0 / 6.0);
+    let sin = F::fma(x * x2, s, x);
     // cos: (-1)^k / (2k)!, k = 8 down to 0.
     let mut c: f64 = 1.0 / 20_922_789_888_000.0;
-    c = c.mul_add(x2, -1.0 / 87_178_291_200.0);
-    c = c.mul_add(x2, 1.0 / 479_001_600.0);
-    c = c.mul_add(x2, -1.0 / 3_628_800.0);
-    c = c.mul_add(x2, 1.0 / 40_320.0);
-    c = c.mul_add(x2, -1.0 / 720.0);
-    c = c.mul_add(x2, 1.0 / 24.0);
-    c = c.mul_add(x2, -0.5);
-    let cos = c.mul_add(x2, 1.0);
+    c = F::fma(c, x2, -1.0 / 87_178_291_200.0);
+    c = F::fma(c, x2, 1.0 / 479_001_600.0);
+    c = F::fma(c, x2, -1.0 / 3_628_800.0);
+    c = F::fma(c, x2, 1.0 / 40_320.0);
+    c = F::fma(c, x2, -1.0 / 720.0);
+    c = F::fma(c, x2, 1.0 / 24.0);
+    c = F::fma(c, x2, -0.5);
+    let cos = F::fma(c, x2, 1.0);
     let (a, b) = if q & 1 != 0 { (-sin, cos) } else { (cos, sin) };
     if q & 2 != 0 { (-a, -b) } else { (a, b) }
+}
+
+/// Appendix `Sigmoid` (eq. 8-1, see [`super::kernels::sigmoid`]) with [`exp_with`]: the
+/// engine's form, which vectorises.
+#[inline(always)]
+pub fn sigmoid_with<F: Fma>(x: f64) -> f64 {
+    (1.0 / (1.0 + exp_with::<F>(-(x * 7.0 - 3.0))) - super::kernels::SIGMOID_OFFSET) * 1.05
 }
 
 #[cfg(test)]
@@ -139,15 +203,44 @@ mod tests {
         ((a - b) / (b.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)).abs()
     }
 
-    #[test]
-    fn exp_within_two_ulp_of_libm() {
-        // Guards the polynomial and the exponent bits over the sigmoid's range and beyond.
+    fn exp_worst<F: Fma>() -> f64 {
         let mut worst = 0.0f64;
         for k in -200_000..=200_000 {
             let x = k as f64 * 3.5e-3 + 1e-7;
-            worst = worst.max(ulps(exp(x), x.exp()));
+            worst = worst.max(ulps(exp_with::<F>(x), x.exp()));
         }
-        assert!(worst <= 2.0, "worst {worst} ulp");
+        worst
+    }
+
+    fn ln_worst<F: Fma>() -> f64 {
+        let mut worst = 0.0f64;
+        for k in 1..=400_000u64 {
+            let u = k as f64 / 400_000.0;
+            worst = worst.max(ulps(ln_positive_with::<F>(u), u.ln()));
+            let tiny = f64::from_bits(ONE_BITS - k * 7_919_993) * 1e-300;
+            worst = worst.max(ulps(ln_positive_with::<F>(tiny), tiny.ln()));
+        }
+        worst
+    }
+
+    fn cos_sin_worst<F: Fma>() -> f64 {
+        let mut worst = 0.0f64;
+        for k in 0..400_000 {
+            let v = k as f64 / 400_000.0;
+            let (c, s) = cos_sin_turns_with::<F>(v);
+            let x = v * std::f64::consts::TAU;
+            worst = worst.max((c - x.cos()).abs()).max((s - x.sin()).abs());
+        }
+        worst
+    }
+
+    #[test]
+    fn exp_within_two_ulp_of_libm() {
+        // Guards the polynomial and the exponent bits over the sigmoid's range and beyond,
+        // fused and unfused.
+        for worst in [exp_worst::<Fused>(), exp_worst::<Unfused>()] {
+            assert!(worst <= 2.0, "worst {worst} ulp");
+        }
         assert_eq!(exp(0.0), 1.0);
         assert!((exp(-708.0) - (-708f64).exp()).abs() <= 2.0 * 2.2e-16 * (-708f64).exp());
         assert_eq!(exp(-1000.0), exp(-708.0));
@@ -157,31 +250,33 @@ mod tests {
     #[test]
     fn ln_within_two_ulp_of_libm() {
         // Guards the mantissa split at sqrt(2) and the series, on the uniforms' range.
-        let mut worst = 0.0f64;
-        for k in 1..=400_000u64 {
-            let u = k as f64 / 400_000.0;
-            worst = worst.max(ulps(ln_positive(u), u.ln()));
-            let tiny = f64::from_bits(ONE_BITS - k * 7_919_993) * 1e-300;
-            worst = worst.max(ulps(ln_positive(tiny), tiny.ln()));
+        for worst in [ln_worst::<Fused>(), ln_worst::<Unfused>()] {
+            assert!(worst <= 2.0, "worst {worst} ulp");
         }
-        assert!(worst <= 2.0, "worst {worst} ulp");
         assert_eq!(ln_positive(1.0), 0.0);
     }
 
     #[test]
     fn cos_sin_turns_match_libm() {
-        // Guards the quarter-turn rotation (every quadrant) and the polynomials.
-        let mut worst = 0.0f64;
-        for k in 0..400_000 {
-            let v = k as f64 / 400_000.0;
-            let (c, s) = cos_sin_turns(v);
-            let x = v * std::f64::consts::TAU;
-            worst = worst.max((c - x.cos()).abs()).max((s - x.sin()).abs());
+        // Guards the quarter-turn rotation (every quadrant) and the polynomials. libm gets
+        // `2 pi v` rounded (up to 4.4e-16 off): the bound covers both errors.
+        for worst in [cos_sin_worst::<Fused>(), cos_sin_worst::<Unfused>()] {
+            assert!(worst < 1e-15, "worst {worst:e}");
         }
-        // libm gets `2 pi v` rounded (up to 4.4e-16 off): the bound covers both errors.
-        assert!(worst < 1e-15, "worst {worst:e}");
         assert_eq!(cos_sin_turns(0.0), (1.0, 0.0));
         let (c, s) = cos_sin_turns(0.25);
         assert!(c.abs() < 1e-16 && s == 1.0);
+    }
+
+    #[test]
+    fn sigmoid_with_matches_the_libm_formula() {
+        // Guards the engine's sigmoid against the appendix formula with libm's exp.
+        for k in -20_000..=20_000 {
+            let x = k as f64 * 1e-3;
+            let want = super::super::kernels::sigmoid(x);
+            for got in [sigmoid_with::<Fused>(x), sigmoid_with::<Unfused>(x)] {
+                assert!((got - want).abs() < 4e-16, "x {x}: {got} vs {want}");
+            }
+        }
     }
 }

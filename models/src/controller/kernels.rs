@@ -4,15 +4,15 @@
 //! appendix's 1-based ones; the vectors here are 0-based (`v[i - 1]`).
 
 /// Appendix `Sigmoid`: `(1/(1 + exp(-(7x - 3))) - 1/(1 + exp(3))) * 1.05`, the generalized
-/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1.0002)`). `exp` is
-/// [`super::fastmath::exp`] (within 2 ulp of libm), so the engine's loops vectorise.
-#[inline(always)]
+/// logistic of eq. 8-1 (`sigma(0) = 0`, range `(-0.0498, 1.0002)`), with libm's `exp`. The
+/// engine uses [`super::fastmath::sigmoid_with`], the same formula with a vectorising
+/// `exp` (within 4e-16 of this one).
 pub fn sigmoid(x: f64) -> f64 {
-    (1.0 / (1.0 + super::fastmath::exp(-(x * 7.0 - 3.0))) - SIGMOID_OFFSET) * 1.05
+    (1.0 / (1.0 + (-(x * 7.0 - 3.0)).exp()) - SIGMOID_OFFSET) * 1.05
 }
 
 /// `1/(1 + exp(3))`, the offset that puts `sigmoid(0)` at zero.
-const SIGMOID_OFFSET: f64 = 0.047_425_873_177_566_78;
+pub(crate) const SIGMOID_OFFSET: f64 = 0.047_425_873_177_566_78;
 
 /// Appendix `longFlatOffsetHat(se, r, shift)`: `2r + 1` taps
 /// `out(j) = exp(-((j - r - 1 - shift)^2)/se)`, normalised to sum 1.
@@ -30,6 +30,8 @@ pub fn long_flat_offset_hat(spread: f64, radius: usize, shift: f64) -> Vec<f64> 
     }
     out
 }
+
+use super::fastmath::Fma;
 
 /// MATLAB `conv(u, v, 'same')` (and `conv2` on row vectors) for an odd-length kernel:
 /// `out(i) = sum_m u(m) v(i - m + (len(v)+1)/2)`, zero outside `u`. Reference version
@@ -82,13 +84,13 @@ impl Conv {
     /// scratch block instead of one output at a time). The sum runs over even and odd taps
     /// separately, added at the end.
     #[inline(always)]
-    pub(crate) fn apply(&self, padded: &[f64], out: &mut [f64]) {
+    pub(crate) fn apply<F: Fma>(&self, padded: &[f64], out: &mut [f64]) {
         let k = &self.rev;
         let n = out.len();
         debug_assert!(padded.len() >= n + k.len() - 1);
         let mut i = 0;
         while i + BLOCK <= n {
-            let block = self.block(&padded[i..i + BLOCK + k.len() - 1]);
+            let block = self.block::<F>(&padded[i..i + BLOCK + k.len() - 1]);
             out[i..i + BLOCK].copy_from_slice(&block);
             i += BLOCK;
         }
@@ -96,14 +98,14 @@ impl Conv {
             return;
         }
         if padded.len() >= i + BLOCK + k.len() - 1 {
-            let block = self.block(&padded[i..i + BLOCK + k.len() - 1]);
+            let block = self.block::<F>(&padded[i..i + BLOCK + k.len() - 1]);
             out[i..].copy_from_slice(&block[..n - i]);
             return;
         }
         for (o, j) in out[i..].iter_mut().zip(i..) {
             let mut acc = 0.0;
             for (s, &ks) in k.iter().enumerate() {
-                acc += ks * padded[j + s];
+                acc = F::fma(ks, padded[j + s], acc);
             }
             *o = acc;
         }
@@ -111,7 +113,7 @@ impl Conv {
 
     /// `BLOCK` outputs from `src = padded[i .. i + BLOCK + len(kernel) - 1]`.
     #[inline(always)]
-    fn block(&self, src: &[f64]) -> [f64; BLOCK] {
+    fn block<F: Fma>(&self, src: &[f64]) -> [f64; BLOCK] {
         let k = &self.rev;
         let pairs = k.len() / 2;
         let mut even = [0.0f64; BLOCK];
@@ -121,15 +123,15 @@ impl Conv {
             let w0 = &src[2 * s..2 * s + BLOCK];
             let w1 = &src[2 * s + 1..2 * s + 1 + BLOCK];
             for b in 0..BLOCK {
-                even[b] += k0 * w0[b];
-                odd[b] += k1 * w1[b];
+                even[b] = F::fma(k0, w0[b], even[b]);
+                odd[b] = F::fma(k1, w1[b], odd[b]);
             }
         }
         if k.len() % 2 == 1 {
             let s = k.len() - 1;
             let w = &src[s..s + BLOCK];
             for b in 0..BLOCK {
-                even[b] += k[s] * w[b];
+                even[b] = F::fma(k[s], w[b], even[b]);
             }
         }
         let mut out = [0.0f64; BLOCK];

@@ -84,4 +84,8 @@ pub enum ControllerError {
     /// The run is too short or otherwise unusable for a measure.
     #[error("insufficient data: {0}")]
     InsufficientData(String),
+    /// The thread drawing a seeded run's noise stopped before the run ended (it only can by
+    /// panicking, which the scope then reports too).
+    #[error("the noise generator thread stopped before the run ended")]
+    NoiseThread,
 }

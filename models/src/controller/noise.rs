@@ -16,7 +16,7 @@
 //! each, tail first): `[ELong, IRight, ILeft, EHoop, IHoopRight, IHoopLeft]`. An external
 //! sequence is `steps x 6 x worm_length` standard normals in that order, step-major.
 
-use super::fastmath::{cos_sin_turns, ln_positive};
+use super::fastmath::{Fma, cos_sin_turns_with, ln_positive_with};
 use super::simd;
 
 /// Rows of one step's noise, in the order of the appendix's `NoiseVector(:, k)`.
@@ -103,6 +103,12 @@ impl NormalRng {
         }
     }
 
+    /// The buffer as generated, without refilling (for tests comparing modes).
+    #[cfg(test)]
+    pub(crate) fn fill_from_buffer_for_test(&self, out: &mut [f64]) {
+        out.copy_from_slice(&self.buffer[..out.len()]);
+    }
+
     fn refill(&mut self) {
         simd::refill_normals(self);
         self.pos = 0;
@@ -130,7 +136,7 @@ impl NormalRng {
 
     /// Generates the whole buffer; inlined into [`simd::refill_normals`]'s variants.
     #[inline(always)]
-    pub(crate) fn generate(&mut self) {
+    pub(crate) fn generate<F: Fma>(&mut self) {
         for b in 0..BLOCKS {
             let a = self.next_lanes();
             let c = self.next_lanes();
@@ -139,8 +145,8 @@ impl NormalRng {
             for l in 0..LANES {
                 let u1 = 2.0 - f64::from_bits((a[l] >> 12) | ONE_BITS);
                 let u2 = f64::from_bits((c[l] >> 12) | ONE_BITS) - 1.0;
-                let r = (-2.0 * ln_positive(u1)).sqrt();
-                let (cos, sin) = cos_sin_turns(u2);
+                let r = (-2.0 * ln_positive_with::<F>(u1)).sqrt();
+                let (cos, sin) = cos_sin_turns_with::<F>(u2);
                 cos_half[l] = r * cos;
                 sin_half[l] = r * sin;
             }

@@ -293,6 +293,37 @@ fn kinematics_widest_element_moves_body() {
 }
 
 #[test]
+fn noise_thread_gives_the_same_run_as_inline_and_external_noise() {
+    // Guards the noise producer thread (long seeded runs off a rayon pool): the same draws,
+    // in the same order, across block boundaries (301 steps = 9 blocks of 32 + 13), as the
+    // generator on the run's own thread (inside a rayon pool) and the external sequence.
+    let p = ControllerParams::closed_loop();
+    let opts = RunOptions {
+        steps: 301,
+        noise: Noise::Seeded(5),
+    };
+    let threaded = run(&p, &opts).expect("threaded");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let inline = pool.install(|| run(&p, &opts)).expect("inline");
+    let seq = noise_sequence(5, 301, 150);
+    let external = run(
+        &p,
+        &RunOptions {
+            steps: 301,
+            noise: Noise::External(&seq),
+        },
+    )
+    .expect("external");
+    for arr in StateArray::ALL {
+        assert_eq!(threaded.array(arr), inline.array(arr), "{}", arr.name());
+        assert_eq!(threaded.array(arr), external.array(arr), "{}", arr.name());
+    }
+}
+
+#[test]
 fn seeded_noise_is_reproducible_and_matches_external_sequence() {
     // Guards deterministic noise and the external-noise layout (steps x 6 x 150).
     let p = ControllerParams::closed_loop();
