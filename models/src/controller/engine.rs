@@ -23,6 +23,7 @@ use super::schedule::{ResolvedBlend, TubeSchedule};
 use super::simd;
 use super::spectral::{Spectral, fft_len};
 use rustfft::num_complex::Complex;
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 
 /// The recorded arrays, with the appendix's names (`MovieStorage` slots 1-6, 8, 10).
@@ -284,7 +285,7 @@ pub(crate) struct Engine {
     k_center: Vec<Complex<f64>>,
     blr: Vec<f64>,
     mech: Vec<f64>,
-    lookup: KinLookup,
+    lookup: Arc<KinLookup>,
     blend: ResolvedBlend,
     /// Padded population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
     pop: [Vec<f64>; 6],
@@ -299,7 +300,9 @@ pub(crate) struct Engine {
     spec: [Vec<Complex<f64>>; 5],
     /// Convolution outputs (see `step`).
     c: [Vec<f64>; 11],
-    deriv: [Vec<f64>; 6],
+    /// The six derivatives (sigmoid arguments first), `6 n` values in population order,
+    /// one buffer so that the sigmoid runs as one loop.
+    deriv: Vec<f64>,
 }
 
 /// Where the time loop takes each step's noise from.
@@ -392,7 +395,7 @@ impl Engine {
             spectral,
             blr: boundary_lr(n, p.lr_spread),
             mech: mech_boundary(n, p.circumcision),
-            lookup: KinLookup::new(p.kin_res, p.spring_constant, p.rest_length)?,
+            lookup: KinLookup::shared(p.kin_res, p.spring_constant, p.rest_length)?,
             blend: p.blend.resolve(p),
             pop: [
                 padded(p.init_e),
@@ -412,7 +415,7 @@ impl Engine {
             },
             spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             c: std::array::from_fn(|_| vec![0.0; n]),
-            deriv: std::array::from_fn(|_| vec![0.0; n]),
+            deriv: vec![0.0; 6 * n],
             p: p.clone(),
             n,
             r,
@@ -627,7 +630,11 @@ impl Engine {
             let (c_ir_c, c_il_c, c_ihr_c, c_ihl_c) =
                 (&c_ir_c[..n], &c_il_c[..n], &c_ihr_c[..n], &c_ihl_c[..n]);
             let (c_lneg, c_lpos, c_ln) = (&c_lneg[..n], &c_lpos[..n], &c_ln[..n]);
-            let [a_el, a_eh, a_ir, a_il, a_ihr, a_ihl] = &mut self.deriv;
+            let (a_el, rest) = self.deriv.split_at_mut(n);
+            let (a_eh, rest) = rest.split_at_mut(n);
+            let (a_ir, rest) = rest.split_at_mut(n);
+            let (a_il, rest) = rest.split_at_mut(n);
+            let (a_ihr, a_ihl) = rest.split_at_mut(n);
             let (a_el, a_eh, a_ir, a_il, a_ihr, a_ihl) = (
                 &mut a_el[..n],
                 &mut a_eh[..n],
@@ -660,12 +667,10 @@ impl Engine {
                 a_ihl[i] = alpha * (net + sg * (wr * c_lpos[i]));
             }
         }
-        for d in self.deriv.iter_mut() {
-            for v in d.iter_mut() {
-                *v = sigmoid_with::<F>(*v);
-            }
+        for v in self.deriv.iter_mut() {
+            *v = sigmoid_with::<F>(*v);
         }
-        for (k, d) in self.deriv.iter_mut().enumerate() {
+        for (k, d) in self.deriv.chunks_exact_mut(n).enumerate() {
             let x = &self.pop[k][r..r + n];
             let d = &mut d[..n];
             // Dividing by a time constant of 1 is exact: skipping it keeps the bits and
@@ -713,7 +718,7 @@ impl Engine {
 
         let dt = p.dt;
         let sdt = dt.sqrt();
-        for (k, d) in self.deriv.iter().enumerate() {
+        for (k, d) in self.deriv.chunks_exact(n).enumerate() {
             for (x, d) in self.pop[k][r..r + n].iter_mut().zip(d) {
                 *x += d * dt;
             }

@@ -74,7 +74,9 @@ fn int_to_f64(n: i64) -> f64 {
 
 /// `e^x`: `x = n ln 2 + r`, `|r| <= ln(2)/2`, Taylor polynomial of degree 13 for `e^r`
 /// (truncation below 1e-17), times `2^n` from the exponent bits. Arguments are clamped to
-/// `[-708, 708]` (the normal range of the result); NaN stays NaN.
+/// `[-708, 708]` (the normal range of the result); NaN stays NaN. (A table of `2^(j/32)`
+/// would halve the polynomial, but LLVM does not vectorise the table look-up, and the
+/// scalar loop is slower.)
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
     exp_with::<Fused>(x)

@@ -4,6 +4,8 @@
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentRoot;
 
+use std::sync::{Arc, Mutex, OnceLock};
+
 use super::ControllerError;
 
 /// `a = 2 sqrt(1.5^2 - 0.5^2)`, the appendix's ratio of resting height to resting length.
@@ -98,6 +100,37 @@ impl KinLookup {
     /// Table size per axis (`KinRes`).
     pub fn res(&self) -> usize {
         self.res
+    }
+
+    /// The table for `(res, a_spring, rest_length)`, built once per process and shared:
+    /// it costs 900 root solves (0.7 ms), as much as a tenth of a run, and every run of a
+    /// sweep or a batch asks for the same one.
+    pub fn shared(
+        res: usize,
+        a_spring: f64,
+        rest_length: f64,
+    ) -> Result<Arc<Self>, ControllerError> {
+        type Key = (usize, u64, u64);
+        static CACHE: OnceLock<Mutex<Vec<(Key, Arc<KinLookup>)>>> = OnceLock::new();
+        let key = (res, a_spring.to_bits(), rest_length.to_bits());
+        let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+        if let Some(hit) = cache.lock().ok().and_then(|c| {
+            c.iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, t)| Arc::clone(t))
+        }) {
+            return Ok(hit);
+        }
+        // Built outside the lock; two threads racing here build the same table twice.
+        let table = Arc::new(KinLookup::new(res, a_spring, rest_length)?);
+        if let Ok(mut c) = cache.lock() {
+            // A handful of distinct tables at most in practice; keep the newest 16.
+            if c.len() >= 16 {
+                c.remove(0);
+            }
+            c.push((key, Arc::clone(&table)));
+        }
+        Ok(table)
     }
 
     /// `KinLookup(j, k)` with the appendix's 1-based indices.

@@ -293,6 +293,19 @@ fn kinematics_widest_element_moves_body() {
 }
 
 #[test]
+fn shared_lookup_table_is_built_once_and_equals_a_fresh_one() {
+    // Guards the per-process table cache: one table per (res, spring, rest) key, equal to
+    // a freshly solved one, a different key a different table.
+    let a = KinLookup::shared(30, 0.65, 0.5).expect("a");
+    let b = KinLookup::shared(30, 0.65, 0.5).expect("b");
+    assert!(std::sync::Arc::ptr_eq(&a, &b));
+    assert_eq!(*a, KinLookup::new(30, 0.65, 0.5).expect("fresh"));
+    let c = KinLookup::shared(30, 0.7, 0.5).expect("c");
+    assert!(!std::sync::Arc::ptr_eq(&a, &c));
+    assert_ne!(a.get(30, 1), c.get(30, 1));
+}
+
+#[test]
 fn noise_thread_gives_the_same_run_as_inline_and_external_noise() {
     // Guards the noise producer thread (long seeded runs off a rayon pool): the same draws,
     // in the same order, across block boundaries (301 steps = 9 blocks of 32 + 13), as the
