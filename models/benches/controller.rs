@@ -1,5 +1,8 @@
 //! Benchmark of issue 4's speed targets:
-//! - one 1800-step controller run (closed loop, noise on): target < 20 ms median;
+//! - one 1800-step controller run (closed loop, noise on, all eight arrays recorded): target
+//!   < 20 ms median. Also printed: the first run of the process (cold: page faults of the
+//!   17 MB recording, the `LengthSolver2` table), the run without recording
+//!   (`run_observed`), the noise generator alone, and the noise-free run;
 //! - a 32 x 32 WieLeft x WieRight sweep of 1800-step runs on all cores: target < 30 s on
 //!   2 cores (`BENCH_SWEEP_N=8` shrinks the grid to 8 x 8; `BENCH_SWEEP_N=0` skips it).
 //!
@@ -64,6 +67,12 @@ fn main() {
     };
     let mut times = Vec::with_capacity(runs);
     let mut check = 0.0;
+    let t0 = Instant::now();
+    let cold = run(&params, &opts).expect("run");
+    let cold_ms = t0.elapsed().as_secs_f64() * 1e3;
+    check += cold.row_sum(StateArray::Lml, 1799);
+    drop(cold);
+    println!("controller run, first in the process (cold): {cold_ms:.2} ms");
     for _ in 0..runs {
         let t0 = Instant::now();
         let r = run(&params, &opts).expect("run");

@@ -286,6 +286,8 @@ pub(crate) struct Engine {
     blr: Vec<f64>,
     mech: Vec<f64>,
     lookup: Arc<KinLookup>,
+    /// Scratch table indices of the posture look-up.
+    lookup_index: Vec<u32>,
     blend: ResolvedBlend,
     /// Padded population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
     pop: [Vec<f64>; 6],
@@ -396,6 +398,7 @@ impl Engine {
             blr: boundary_lr(n, p.lr_spread),
             mech: mech_boundary(n, p.circumcision),
             lookup: KinLookup::shared(p.kin_res, p.spring_constant, p.rest_length)?,
+            lookup_index: vec![0; n],
             blend: p.blend.resolve(p),
             pop: [
                 padded(p.init_e),
@@ -748,33 +751,26 @@ impl Engine {
         let post = &mut self.post;
         post[r] = self.lml[0];
         post[r + n - 1] = self.lml[n - 1];
-        let (el, eh) = (&self.pop[EL][r..r + n], &self.pop[EH][r..r + n]);
-        let lookup = &self.lookup;
-        let inner = post[r + 1..r + n - 1]
-            .iter_mut()
-            .zip(&el[1..n - 1])
-            .zip(&eh[1..n - 1])
-            .enumerate();
+        let (el, eh) = (
+            &self.pop[EL][r + 1..r + n - 1],
+            &self.pop[EH][r + 1..r + n - 1],
+        );
+        let inner = &mut post[r + 1..r + n - 1];
+        self.lookup
+            .lookup_slices(el, eh, &mut self.lookup_index, inner);
         match &p.tube {
             TubeSchedule::Everywhere => {
-                for (_, ((o, &e), &h)) in inner {
-                    *o = lookup.lookup(e, h).max(p.min_length);
+                for o in inner.iter_mut() {
+                    *o = o.max(p.min_length);
                 }
             }
-            TubeSchedule::Off => {
-                for (_, ((o, &e), &h)) in inner {
-                    *o = lookup.lookup(e, h);
-                }
-            }
+            TubeSchedule::Off => {}
             tube => {
-                for (i, ((o, &e), &h)) in inner {
-                    let v = lookup.lookup(e, h);
+                for (i, o) in inner.iter_mut().enumerate() {
                     // Element i + 2 in the appendix's 1-based numbering.
-                    *o = if tube.constrained(i + 2, t) {
-                        v.max(p.min_length)
-                    } else {
-                        v
-                    };
+                    if tube.constrained(i + 2, t) {
+                        *o = o.max(p.min_length);
+                    }
                 }
             }
         }

@@ -150,6 +150,35 @@ impl KinLookup {
         self.get(jj, kk)
     }
 
+    /// [`KinLookup::lookup`] of every element pair: `out[i] = lookup(e_long[i], e_hoop[i])`.
+    /// The table indices are computed first in a loop that vectorises (the rounding and the
+    /// conversion to `i32`), then read; `index` is scratch of the same length.
+    #[inline(always)]
+    pub fn lookup_slices(
+        &self,
+        e_long: &[f64],
+        e_hoop: &[f64],
+        index: &mut [u32],
+        out: &mut [f64],
+    ) {
+        let n = out
+            .len()
+            .min(e_long.len())
+            .min(e_hoop.len())
+            .min(index.len());
+        let r = self.res as f64;
+        let res = self.res as i32;
+        for ((ix, &e), &h) in index[..n].iter_mut().zip(&e_long[..n]).zip(&e_hoop[..n]) {
+            let jj = (e * r).max(1.0).round().min(r) as i32;
+            let kk = (h * r).max(1.0).round().min(r) as i32;
+            *ix = ((jj - 1) * res + (kk - 1)) as u32;
+        }
+        let last = self.table.len() - 1;
+        for (o, &ix) in out[..n].iter_mut().zip(&index[..n]) {
+            *o = self.table[(ix as usize).min(last)];
+        }
+    }
+
     /// The table, row-major.
     pub fn as_slice(&self) -> &[f64] {
         &self.table

@@ -293,6 +293,27 @@ fn kinematics_widest_element_moves_body() {
 }
 
 #[test]
+fn lookup_slices_equals_elementwise_lookup() {
+    // Guards the vectorised posture look-up against the one-element form, on rounding
+    // boundaries (k + 0.5)/30, below 1/30, at and above 1, and NaN.
+    let t = KinLookup::new(30, 0.65, 0.5).expect("table");
+    let mut e = Vec::new();
+    for k in -3..=33 {
+        for d in [-1e-12, 0.0, 1e-12, 0.25] {
+            e.push((k as f64 + 0.5) / 30.0 + d);
+        }
+    }
+    e.extend([f64::NAN, -0.1, 1.0, 1.2]);
+    let h: Vec<f64> = e.iter().rev().copied().collect();
+    let mut idx = vec![0; e.len()];
+    let mut out = vec![0.0; e.len()];
+    t.lookup_slices(&e, &h, &mut idx, &mut out);
+    for i in 0..e.len() {
+        assert_eq!(out[i], t.lookup(e[i], h[i]), "{} {}", e[i], h[i]);
+    }
+}
+
+#[test]
 fn shared_lookup_table_is_built_once_and_equals_a_fresh_one() {
     // Guards the per-process table cache: one table per (res, spring, rest) key, equal to
     // a freshly solved one, a different key a different table.
