@@ -38,6 +38,8 @@ fn env_usize(name: &str, default: usize) -> usize {
 fn main() {
     let runs = env_usize("BENCH_RUNS", 21);
     // `BENCH_PROFILE=1`: only the observed noise-free run, repeated, for `perf record`.
+    // `BENCH_PROFILE=2`: observed runs with noise off, external, seeded, interleaved;
+    // `BENCH_PROFILE=3`: seeded only.
     if env_usize("BENCH_PROFILE", 0) == 1 {
         let quiet = RunOptions {
             steps: 1800,
@@ -58,6 +60,45 @@ fn main() {
             "observed noise-free run: median {:.2} ms [check {last:.3}]",
             median(times).as_secs_f64() * 1e3
         );
+        return;
+    }
+    if let p @ 2..=3 = env_usize("BENCH_PROFILE", 0) {
+        let params = ControllerParams::closed_loop();
+        let seq = peristalsis_models::controller::noise::noise_sequence(7, 1800, 150);
+        let modes = if p == 2 {
+            vec![Noise::Off, Noise::External(&seq), Noise::Seeded(7)]
+        } else {
+            vec![Noise::Seeded(7)]
+        };
+        let mut times = vec![Vec::with_capacity(runs); modes.len()];
+        let mut last = 0.0;
+        for _ in 0..runs {
+            for (k, noise) in modes.iter().enumerate() {
+                let opts = RunOptions {
+                    steps: 1800,
+                    noise: *noise,
+                };
+                let t0 = Instant::now();
+                run_observed(&params, &opts, |step| {
+                    last += step.state(StateArray::Lml)[75]
+                })
+                .expect("run");
+                times[k].push(t0.elapsed());
+            }
+        }
+        let names: &[&str] = if p == 2 {
+            &["off", "external", "seeded"]
+        } else {
+            &["seeded"]
+        };
+        for (name, t) in names.iter().zip(times) {
+            println!(
+                "observed, noise {name}: median {:.2} ms (min {:.2})",
+                median(t.clone()).as_secs_f64() * 1e3,
+                min(&t).as_secs_f64() * 1e3
+            );
+        }
+        println!("[check {last:.3}]");
         return;
     }
     let params = ControllerParams::closed_loop();

@@ -288,6 +288,8 @@ pub(crate) struct Engine {
     lookup: Arc<KinLookup>,
     /// Scratch table indices of the posture look-up.
     lookup_index: Vec<u32>,
+    /// `n` ones: the soft-end factor of the arrays without soft ends.
+    ones: Vec<f64>,
     blend: ResolvedBlend,
     /// Padded population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
     pop: [Vec<f64>; 6],
@@ -305,6 +307,37 @@ pub(crate) struct Engine {
     /// The six derivatives (sigmoid arguments first), `6 n` values in population order,
     /// one buffer so that the sigmoid runs as one loop.
     deriv: Vec<f64>,
+}
+
+/// One population array's update after its derivative `d`: `x = x soft + d dt`, then
+/// `+ sdt z amp` (`NOISY`), then clipped to `[lo, hi]` (`CLIP`), element by element in that
+/// order (the appendix's).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn integrate<const NOISY: bool, const CLIP: bool>(
+    x: &mut [f64],
+    d: &[f64],
+    soft: &[f64],
+    z: &[f64],
+    dt: f64,
+    sdt: f64,
+    amp: f64,
+    lo: f64,
+    hi: f64,
+) {
+    let n = x.len();
+    let (d, soft, z) = (&d[..n], &soft[..n], &z[..n]);
+    for i in 0..n {
+        let mut v = x[i] * soft[i];
+        v += d[i] * dt;
+        if NOISY {
+            v += sdt * z[i] * amp;
+        }
+        if CLIP {
+            v = v.max(lo).min(hi);
+        }
+        x[i] = v;
+    }
 }
 
 /// Where the time loop takes each step's noise from.
@@ -399,6 +432,7 @@ impl Engine {
             mech: mech_boundary(n, p.circumcision),
             lookup: KinLookup::shared(p.kin_res, p.spring_constant, p.rest_length)?,
             lookup_index: vec![0; n],
+            ones: vec![1.0; n],
             blend: p.blend.resolve(p),
             pop: [
                 padded(p.init_e),
@@ -703,48 +737,59 @@ impl Engine {
             }
         }
 
-        if p.soft_end_boundary {
-            let blr = &self.blr[..n];
-            let [el, eh, ..] = &mut self.pop;
-            for (((x, y), h), (l, b)) in el[r..r + n]
-                .iter_mut()
-                .zip(&mut eh[r..r + n])
-                .zip(self.hml.iter_mut())
-                .zip(self.lml.iter_mut().zip(blr))
-            {
-                *x *= b;
-                *y *= b;
-                *h *= b;
-                *l *= b;
-            }
-        }
-
+        // Soft ends, Euler step, noise and clipping in one pass per array, in the printed
+        // order for each element: `x BoundaryCondLR` (ELong and EHoop), `+ x' dt`,
+        // `+ sqrt(dt) N n`, `min(max(., MinOutput), MaxOutput)`.
         let dt = p.dt;
         let sdt = dt.sqrt();
+        let (lo, hi) = (p.min_output, p.max_output);
         for (k, d) in self.deriv.chunks_exact(n).enumerate() {
-            for (x, d) in self.pop[k][r..r + n].iter_mut().zip(d) {
-                *x += d * dt;
+            let soft = if p.soft_end_boundary && (k == EL || k == EH) {
+                &self.blr[..n]
+            } else {
+                &self.ones[..n]
+            };
+            let x = &mut self.pop[k][r..r + n];
+            let row = NOISE_SLOT.iter().position(|&slot| slot == k).unwrap_or(0);
+            let amp = if k == EL || k == EH { p.ne } else { p.ni };
+            match (noise, p.clipped) {
+                (Some(z), true) => integrate::<true, true>(
+                    x,
+                    d,
+                    soft,
+                    &z[row * n..(row + 1) * n],
+                    dt,
+                    sdt,
+                    amp,
+                    lo,
+                    hi,
+                ),
+                (Some(z), false) => integrate::<true, false>(
+                    x,
+                    d,
+                    soft,
+                    &z[row * n..(row + 1) * n],
+                    dt,
+                    sdt,
+                    amp,
+                    lo,
+                    hi,
+                ),
+                (None, true) => integrate::<false, true>(x, d, soft, soft, dt, sdt, amp, lo, hi),
+                (None, false) => integrate::<false, false>(x, d, soft, soft, dt, sdt, amp, lo, hi),
             }
         }
-        if let Some(noise) = noise {
-            for (row, &slot) in NOISE_SLOT.iter().enumerate() {
-                let amp = if slot == EL || slot == EH { p.ne } else { p.ni };
-                let z = &noise[row * n..(row + 1) * n];
-                for (x, z) in self.pop[slot][r..r + n].iter_mut().zip(z) {
-                    *x += sdt * z * amp;
-                }
+        // HML is recomputed from the new LML below, and of LML only the two end elements
+        // survive the posture: the soft ends and the clip are applied to those alone.
+        for i in [0, n - 1] {
+            let mut v = self.lml[i];
+            if p.soft_end_boundary {
+                v *= self.blr[i];
             }
-        }
-        if p.clipped {
-            let (lo, hi) = (p.min_output, p.max_output);
-            for x in &mut self.pop {
-                for v in &mut x[r..r + n] {
-                    *v = v.max(lo).min(hi);
-                }
+            if p.clipped {
+                v = v.max(0.0).min(hi);
             }
-            for v in self.hml.iter_mut().chain(self.lml.iter_mut()) {
-                *v = v.max(0.0).min(hi);
-            }
+            self.lml[i] = v;
         }
 
         // Posture of elements 2..n-1 from the look-up table, then the spatial smoothing.
