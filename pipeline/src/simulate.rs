@@ -353,14 +353,10 @@ pub fn simulation_report_parts(run: &SimRun, params: &SimParams) -> SimReportPar
         pair(
             "torsional springs",
             format!(
-                "{} N m/rad, {} N m s/rad{}",
+                "{} N m/rad, {} N m s/rad, {}",
                 p.torsion_stiffness_nm_per_rad,
                 p.torsion_damping_nms_per_rad,
-                if p.explicit_torsion {
-                    ", explicit"
-                } else {
-                    " (rapier motors)"
-                }
+                p.torsion_model.name()
             ),
         ),
         pair(

@@ -30,7 +30,7 @@ pub fn ramp_weight(params: &SimParams, time_s: f64) -> f64 {
 /// Commanded rest length of actuator `i` at `time_s`, m: the relaxed height blended into
 /// eq. 7-1 over `ramp_s`, so that the stiff actuators do not jerk the body at t = 0.
 pub fn command_m(params: &SimParams, i: usize, time_s: f64) -> f64 {
-    let relaxed = params.relaxed_height_m();
+    let relaxed = params.built_height_m();
     relaxed + ramp_weight(params, time_s) * (eq_7_1_length_m(params, i, time_s) - relaxed)
 }
 

@@ -12,22 +12,21 @@
 //!
 //! Springs: the hoop actuators and axial springs are rapier spring joints (a force-based
 //! position motor on the distance of the two anchors, integrated implicitly by the solver).
-//! With `SimParams::explicit_torsion` (the Table 2 springs; off by default, see the README),
-//! the torsional springs are NOT rapier angular position motors: in rapier2d-f64 0.36.1 the
-//! 2-D angular position motor has no position stiffness (a pinned piece under a constant
-//! torque creeps at a constant rate, as under a damper of about `2 k dt`; see the README), so
-//! a mesh built with them is a chain of free hinges. Instead each torsional spring applies
-//! the explicit torque `-k theta` (theta = bending from the straight, as-built strand) to its
-//! two pieces before every step, and its pin carries an implicit (force-based velocity motor)
-//! damper `c + k dt`: stiffness-proportional damping with a time constant of one step, which
-//! keeps the explicit stiffness stable at the fixed step (semi-implicit: stable while
-//! `k dt^2 < 4 I + 2 c dt`, here for every mode) and is negligible at the gait frequency.
-//! Without it (the default, kept because the Fig. 31 ordering depends on it) the torsional
-//! joints are the rapier position motors, i.e. dampers, and the mesh is free-hinged.
+//! The torsional springs (Table 2, 6 N m/rad) follow `SimParams::torsion_model`:
+//! - `SpringPair` (default): two linear spring joints across each torsional pin
+//!   ([`add_spring_pair`]), implicit like the actuators, so stable and within 10 % of the
+//!   converged speeds at the 1 ms step (README, "Torsional springs").
+//! - `Explicit`: the torque `-k theta` (theta = bending from the straight, as-built strand)
+//!   applied to the two pieces before every step, and an implicit pin damper `c + k dt`
+//!   (force-based velocity motor). Converges only at 0.25 ms: the torque stays fixed over
+//!   the solver substeps while the 1.3 g pieces bend at ~450 Hz.
+//! - `RapierMotor`: rapier's angular position motor. In rapier2d-f64 0.36.1 the 2-D angular
+//!   position motor has no position stiffness (a pinned piece under a constant torque creeps
+//!   at a constant rate, as under a damper of about `2 k dt`), so this mesh is free-hinged.
 
 use rapier2d_f64::prelude::*;
 
-use super::params::SimParams;
+use super::params::{SimParams, TorsionModel};
 
 /// Which bar of a segment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,6 +79,8 @@ pub(crate) struct Robot {
     pub ground: ColliderHandle,
     /// Foot collider of each segment, head first.
     pub feet: Vec<ColliderHandle>,
+    /// Bar piece colliders.
+    pub bar_colliders: Vec<ColliderHandle>,
     /// Foot node of each segment.
     pub foot_points: Vec<BodyPoint>,
     /// Hoop actuator joint of each segment and its two ends (top, bottom).
@@ -114,6 +115,44 @@ fn wrap_angle_rad(x: f64) -> f64 {
     if y > PI { y - TAU } else { y }
 }
 
+/// A torsional spring of stiffness `k_nm_per_rad` and damping `c_nms_per_rad` at the pin
+/// joining `a` and `b` (the same world point), as two rapier linear spring joints, which
+/// rapier integrates implicitly. In the frame of `a` at construction (`t` along `a`'s axis,
+/// `n` normal to it) the springs run from `pin - l t +- l n` on `a` to `pin + l t +- l n` on
+/// `b`, rest length `2 l`: a relative rotation `theta` about the pin changes their lengths by
+/// `-+ l theta` to first order, so each of stiffness `k / (2 l^2)` gives the pair `k` (and
+/// the damping likewise); their forces cancel at rest. Second-order terms soften the pair
+/// by 3 % at 1 rad.
+pub(crate) fn add_spring_pair(
+    world: &mut PhysicsWorld,
+    a: BodyPoint,
+    b: BodyPoint,
+    k_nm_per_rad: f64,
+    c_nms_per_rad: f64,
+    lever_m: f64,
+) {
+    let (Some(body_a), Some(body_b)) = (world.bodies.get(a.body), world.bodies.get(b.body)) else {
+        return;
+    };
+    let (pose_a, pose_b) = (*body_a.position(), *body_b.position());
+    let pin = pose_a.transform_point(a.local);
+    let angle = body_a.rotation().angle();
+    let t = Vector::new(angle.cos(), angle.sin());
+    let normal = Vector::new(-t.y, t.x);
+    let per_m2 = 1.0 / (2.0 * lever_m * lever_m);
+    for side in [-1.0, 1.0] {
+        let from = pin - t * lever_m + normal * (side * lever_m);
+        let to = pin + t * lever_m + normal * (side * lever_m);
+        let spring =
+            SpringJointBuilder::new(2.0 * lever_m, k_nm_per_rad * per_m2, c_nms_per_rad * per_m2)
+                .local_anchor1(pose_a.inverse_transform_point(from))
+                .local_anchor2(pose_b.inverse_transform_point(to))
+                .contacts_enabled(false)
+                .build();
+        world.impulse_joints.insert(a.body, b.body, spring, true);
+    }
+}
+
 const GROUND_GROUP: Group = Group::GROUP_1;
 const BODY_GROUP: Group = Group::GROUP_2;
 
@@ -133,8 +172,8 @@ impl Robot {
         ip.static_contact_softness.natural_frequency = p.contact_natural_frequency_hz;
 
         let n = p.n_segments;
-        let h0 = p.relaxed_height_m();
-        let e0 = p.rest_segment_length_m();
+        let h0 = p.built_height_m();
+        let e0 = p.built_segment_length_m();
         let m = p.pieces_per_bar;
         let bar_len = p.bar_length_m();
         let half_piece = 0.5 * bar_len / m as f64;
@@ -163,12 +202,15 @@ impl Robot {
         let bottom = |i: usize| Vector::new(-(i as f64 + 0.5) * e0, axis_y - 0.5 * h0);
 
         let mut bars = Vec::with_capacity(4 * n);
+        let mut bar_colliders = Vec::with_capacity(4 * n * m);
         let mut pieces = Vec::with_capacity(4 * n * m);
         let mut pins = Vec::with_capacity(4 * n * m + 3 * n);
         let mut torsion_springs = Vec::with_capacity(4 * n * m + 2 * n);
-        // Implicit damper on every torsional pin: the given damping plus k dt (module doc).
+        // Explicit model: implicit damper on every torsional pin, the given damping plus k dt
+        // (module doc).
         let torsion_damping =
             p.torsion_damping_nms_per_rad + p.torsion_stiffness_nm_per_rad * p.time_step_s;
+        let spring_pair_lever_m = 0.25 * bar_len / m as f64;
         let mut torsion = |world: &mut PhysicsWorld, a: BodyPoint, b: BodyPoint, springy: bool| {
             pins.push((a, b));
             let rot_a = world
@@ -184,30 +226,45 @@ impl Robot {
                 .local_frame1(Pose::new(a.local, 0.0))
                 .local_frame2(Pose::new(b.local, rot_a - rot_b))
                 .contacts_enabled(false);
-            if springy && p.explicit_torsion {
-                builder = builder
-                    .motor_velocity(JointAxis::AngX, 0.0, torsion_damping)
-                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
-                torsion_springs.push(TorsionSpring {
-                    a: a.body,
-                    b: b.body,
-                    rest_rad: rot_b - rot_a,
-                });
-            } else if springy {
-                // Legacy default: rapier's angular position motor, which in 0.36.1 acts as a
-                // damper of about 2 k dt instead of a spring (module doc).
-                builder = builder
-                    .motor_position(
-                        JointAxis::AngX,
-                        0.0,
-                        p.torsion_stiffness_nm_per_rad,
-                        p.torsion_damping_nms_per_rad,
-                    )
-                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            match (springy, p.torsion_model) {
+                // The spring pair is added after the pin (below).
+                (false, _) | (true, TorsionModel::SpringPair) => {}
+                (true, TorsionModel::Explicit) => {
+                    builder = builder
+                        .motor_velocity(JointAxis::AngX, 0.0, torsion_damping)
+                        .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+                    torsion_springs.push(TorsionSpring {
+                        a: a.body,
+                        b: b.body,
+                        rest_rad: rot_b - rot_a,
+                    });
+                }
+                (true, TorsionModel::RapierMotor) => {
+                    // rapier's angular position motor, which in 0.36.1 acts as a damper of
+                    // about 2 k dt instead of a spring (module doc).
+                    builder = builder
+                        .motor_position(
+                            JointAxis::AngX,
+                            0.0,
+                            p.torsion_stiffness_nm_per_rad,
+                            p.torsion_damping_nms_per_rad,
+                        )
+                        .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+                }
             }
             world
                 .impulse_joints
                 .insert(a.body, b.body, builder.build(), true);
+            if springy && p.torsion_model == TorsionModel::SpringPair {
+                add_spring_pair(
+                    world,
+                    a,
+                    b,
+                    p.torsion_stiffness_nm_per_rad,
+                    p.torsion_damping_nms_per_rad,
+                    spring_pair_lever_m,
+                );
+            }
         };
 
         for seg in 0..n {
@@ -228,7 +285,7 @@ impl Robot {
                             .rotation(angle)
                             .can_sleep(false),
                     );
-                    world.colliders.insert_with_parent(
+                    let collider = world.colliders.insert_with_parent(
                         ColliderBuilder::capsule_x(half_piece, p.bar_radius_m)
                             .mass(piece_mass)
                             .friction(p.kinetic_friction)
@@ -236,6 +293,7 @@ impl Robot {
                         body,
                         &mut world.bodies,
                     );
+                    bar_colliders.push(collider);
                     if let Some(&prev) = handles.last() {
                         torsion(
                             &mut world,
@@ -352,6 +410,7 @@ impl Robot {
             },
             ground,
             feet,
+            bar_colliders,
             foot_points,
             actuators,
             actuator_ends,
@@ -411,6 +470,19 @@ impl Robot {
             .is_some_and(|pair| pair.has_any_active_contact())
     }
 
+    /// Number of bar-piece colliders (feet excluded) with an active ground contact.
+    pub(crate) fn bar_contact_count(&self) -> usize {
+        self.bar_colliders
+            .iter()
+            .filter(|&&c| {
+                self.world
+                    .narrow_phase
+                    .contact_pair(self.ground, c)
+                    .is_some_and(|pair| pair.has_any_active_contact())
+            })
+            .count()
+    }
+
     /// Largest separation of the two ends of any pin joint, m: the solver's joint drift.
     pub(crate) fn max_pin_gap_m(&self) -> f64 {
         let bodies = &self.world.bodies;
@@ -434,5 +506,70 @@ impl Robot {
         } else {
             Vector::splat(f64::NAN)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Angle of a 1.3 g, 8 cm piece pinned to the ground by a spring pair of 6 N m/rad after
+    /// `steps` ms under the constant torque `torque_nm`.
+    fn deflection_rad(torque_nm: f64, steps: usize) -> f64 {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        world.integration_parameters.dt = 1e-3;
+        world.integration_parameters.num_solver_iterations = 8;
+        world.integration_parameters.length_unit = 0.05;
+        let fixed = world.insert_body(RigidBodyBuilder::fixed());
+        let half = 0.04;
+        let piece = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(half, 0.0))
+                .can_sleep(false),
+        );
+        world.colliders.insert_with_parent(
+            ColliderBuilder::capsule_x(half, 0.003).mass(0.19 / 144.0),
+            piece,
+            &mut world.bodies,
+        );
+        let pin = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            .local_frame1(Pose::new(Vector::ZERO, 0.0))
+            .local_frame2(Pose::new(Vector::new(-half, 0.0), 0.0))
+            .build();
+        world.impulse_joints.insert(fixed, piece, pin, true);
+        let a = BodyPoint {
+            body: fixed,
+            local: Vector::ZERO,
+        };
+        let b = BodyPoint {
+            body: piece,
+            local: Vector::new(-half, 0.0),
+        };
+        add_spring_pair(&mut world, a, b, 6.0, 0.001, 0.25 * 0.2437 / 3.0);
+        for _ in 0..steps {
+            if let Some(body) = world.bodies.get_mut(piece) {
+                body.reset_torques(false);
+                body.add_torque(torque_nm, true);
+            }
+            world.step();
+        }
+        world
+            .bodies
+            .get(piece)
+            .map_or(f64::NAN, |b| b.rotation().angle())
+    }
+
+    #[test]
+    fn spring_pair_is_a_torsional_spring_of_k() {
+        // Guards the Table 2 torsional spring: 0.03 N m on 6 N m/rad holds 0.005 rad, without
+        // the creep of rapier's angular position motor (1 s and 2 s agree).
+        let one = deflection_rad(0.03, 1000);
+        let two = deflection_rad(0.03, 2000);
+        assert!((one - 0.005).abs() < 0.05 * 0.005, "{one}");
+        assert!((two - one).abs() < 1e-3 * one, "{one} then {two}");
+        // Large bending (0.5 rad expected): the pair softens by a few per cent only.
+        let large = deflection_rad(3.0, 2000);
+        assert!(large > 0.5 && large < 0.5 * 1.06, "{large}");
     }
 }

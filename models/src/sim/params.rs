@@ -33,6 +33,34 @@ fn check(ok: bool, name: &'static str, value: f64, expected: &'static str) -> Re
     }
 }
 
+/// How the torsional springs of the mesh (Table 2: 6 N m/rad) are integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TorsionModel {
+    /// Each spring is a pair of rapier linear spring joints across its pin (implicit, like
+    /// the actuators), lever `l` = a quarter of a bar piece, stiffness `k / (2 l^2)` each, so
+    /// that the pair's torsional stiffness is `k` (within 3 % up to 1 rad of bending). Default.
+    SpringPair,
+    /// Explicit torque `-k theta` per step plus an implicit pin damper `c + k dt`. Needs a
+    /// step of 0.25 ms to converge (at 1 ms the three-wave run is 2.6 times too fast).
+    Explicit,
+    /// rapier's revolute position motor with `k`: in rapier2d-f64 0.36.1 it has no position
+    /// stiffness (a damper of about `2 k dt`), so the mesh is free-hinged. The model before
+    /// issue 5's slip work, kept for comparison.
+    RapierMotor,
+}
+
+impl TorsionModel {
+    /// Stable name (as in a config file).
+    pub fn name(self) -> &'static str {
+        match self {
+            TorsionModel::SpringPair => "spring_pair",
+            TorsionModel::Explicit => "explicit",
+            TorsionModel::RapierMotor => "rapier_motor",
+        }
+    }
+}
+
 /// Every parameter of the simulation. Defaults: Table 2 and eq. 7-1 of the thesis; values the
 /// thesis does not state are marked "(chosen)" and explained in the README.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -66,6 +94,14 @@ pub struct SimParams {
     /// Braid start angle `alpha` of eq. 6-7 of the undeformed segment, degrees (20; chosen so
     /// that eq. 6-7 predicts the thesis's peak strain of 4.2).
     pub braid_start_angle_deg: f64,
+    /// Length of one mesh bar (side `f` of the Fig. 20 rhombus), m. `None` (default): eq. 6-3
+    /// with the relaxed hoop and the braid start angle, `relaxed_height / (2 cos(alpha/2))` =
+    /// 0.2437 m, which Table 2 confirms: its shortest one-wave segment, 0.073 m at the relaxed
+    /// 0.48 m hoop, gives `sqrt(0.073^2 + 0.48^2) / 2` = 0.2428 m. `Some(0.168)` is the bar that
+    /// Table 2's longest segment (0.27 m) at the shortest eq. 7-1 hoop (0.20 m) would imply
+    /// (README, "What was tried"). A bar shorter than half the relaxed hoop cannot reach it:
+    /// the body is then built at the axial rest length instead.
+    pub mesh_bar_length_m: Option<f64>,
     /// Rigid pieces per bar (3).
     pub pieces_per_bar: usize,
     /// Torsional stiffness between the pieces of a bar and across strand crossings,
@@ -73,13 +109,9 @@ pub struct SimParams {
     pub torsion_stiffness_nm_per_rad: f64,
     /// Damping of the torsional springs, N m s/rad (0.001; chosen, small).
     pub torsion_damping_nms_per_rad: f64,
-    /// Whether the torsional springs are real springs of `torsion_stiffness_nm_per_rad`
-    /// (explicit torques plus an implicit damper `c + k dt`, see `sim/build.rs`), `false`
-    /// (default, legacy): rapier 0.36.1 angular position motors, which give no position
-    /// stiffness in 2-D (they act as dampers of about `2 k dt`), so the mesh is free-hinged.
-    /// The default stays `false` because with `true` the Fig. 31 speed ordering breaks
-    /// (README, "Torsional springs").
-    pub explicit_torsion: bool,
+    /// How the torsional springs are integrated (default [`TorsionModel::SpringPair`], the
+    /// Table 2 springs; see `sim/build.rs` and the README, "Torsional springs").
+    pub torsion_model: TorsionModel,
     /// Hoop actuator stiffness, N/m (640).
     pub actuator_stiffness_n_per_m: f64,
     /// Hoop actuator damping, N s/m (1).
@@ -127,10 +159,11 @@ impl Default for SimParams {
             crank_arm_m: 0.07,
             body_wave_period_s: 2.0 / 0.9,
             braid_start_angle_deg: 20.0,
+            mesh_bar_length_m: None,
             pieces_per_bar: 3,
             torsion_stiffness_nm_per_rad: 6.0,
             torsion_damping_nms_per_rad: 0.001,
-            explicit_torsion: false,
+            torsion_model: TorsionModel::SpringPair,
             actuator_stiffness_n_per_m: 640.0,
             actuator_damping_ns_per_m: 1.0,
             axial_stiffness_n_per_m: 127.0,
@@ -295,8 +328,17 @@ impl SimParams {
             self.bar_radius_m,
             "below foot_radius_m, so that the feet touch the ground first",
         )?;
+        if let Some(f) = self.mesh_bar_length_m {
+            check(
+                f.is_finite()
+                    && 2.0 * f > self.axial_rest_length_m.max(self.shortest_command_m()) + 1e-3,
+                "mesh_bar_length_m",
+                f,
+                "twice it longer than the axial rest length and the shortest eq. 7-1 hoop",
+            )?;
+        }
         check(
-            self.foot_radius_m < 0.25 * self.rest_segment_length_m(),
+            self.foot_radius_m < 0.25 * self.built_segment_length_m(),
             "foot_radius_m",
             self.foot_radius_m,
             "below a quarter of the rest segment length",
@@ -322,14 +364,44 @@ impl SimParams {
         self.actuator_d_m - 2.0 * (self.cam_radius_m - self.crank_arm_m).abs()
     }
 
+    /// Shortest actuator command of eq. 7-1, `d - 2 (a + b)`, m: the fully contracted hoop.
+    pub fn shortest_command_m(&self) -> f64 {
+        self.actuator_d_m - 2.0 * (self.cam_radius_m + self.crank_arm_m)
+    }
+
     /// Braid start angle, rad.
     pub fn braid_start_angle_rad(&self) -> f64 {
         self.braid_start_angle_deg.to_radians()
     }
 
-    /// Length of one bar (side of the Fig. 20 element, `f` of eq. 6-3), m.
+    /// Length of one bar (side of the Fig. 20 element, `f` of eq. 6-3), m: `mesh_bar_length_m`
+    /// or, by default, eq. 6-3 with the relaxed hoop.
     pub fn bar_length_m(&self) -> f64 {
-        self.relaxed_height_m() / (2.0 * (0.5 * self.braid_start_angle_rad()).cos())
+        self.mesh_bar_length_m.unwrap_or_else(|| {
+            self.relaxed_height_m() / (2.0 * (0.5 * self.braid_start_angle_rad()).cos())
+        })
+    }
+
+    /// Whether the mesh can reach the relaxed hoop (its diagonal `2 f` is longer).
+    fn reaches_relaxed_hoop(&self) -> bool {
+        2.0 * self.bar_length_m() > self.relaxed_height_m() + 1e-9
+    }
+
+    /// Hoop (rhombus height) of the body as built, m: the relaxed hoop if the mesh reaches it
+    /// (the default; strain 0 as in eq. 6-7), else the height at the axial rest length.
+    pub fn built_height_m(&self) -> f64 {
+        if self.reaches_relaxed_hoop() {
+            self.relaxed_height_m()
+        } else {
+            let (d, e) = (2.0 * self.bar_length_m(), self.axial_rest_length_m);
+            (d * d - e * e).max(0.0).sqrt()
+        }
+    }
+
+    /// Segment length of the body as built, m (with the default bar, `e` of eq. 6-6).
+    pub fn built_segment_length_m(&self) -> f64 {
+        let (d, h) = (2.0 * self.bar_length_m(), self.built_height_m());
+        (d * d - h * h).max(0.0).sqrt()
     }
 
     /// Axial length of an undeformed segment, `e` of eq. 6-6, m.

@@ -67,6 +67,8 @@ pub struct SimRun {
     pub foot_y_m: Vec<Vec<f64>>,
     /// Whether each foot touches the ground.
     pub foot_contact: Vec<Vec<bool>>,
+    /// Number of bar pieces (feet not counted) touching the ground per sample.
+    pub bar_ground_contacts: Vec<usize>,
     /// Centre of mass x, m.
     pub com_x_m: Vec<f64>,
     /// Centre of mass y, m.
@@ -103,6 +105,7 @@ pub fn simulate(params: &SimParams) -> Result<SimRun, SimError> {
         foot_x_m: vec![Vec::with_capacity(n_samples); n],
         foot_y_m: vec![Vec::with_capacity(n_samples); n],
         foot_contact: vec![Vec::with_capacity(n_samples); n],
+        bar_ground_contacts: Vec::with_capacity(n_samples),
         com_x_m: Vec::with_capacity(n_samples),
         com_y_m: Vec::with_capacity(n_samples),
         actuator_command_m: vec![Vec::with_capacity(n_samples); n],
@@ -112,7 +115,7 @@ pub fn simulate(params: &SimParams) -> Result<SimRun, SimError> {
         body: strips(&robot),
         steps,
     };
-    let mut commands = vec![params.relaxed_height_m(); n];
+    let mut commands = vec![params.built_height_m(); n];
     record(&robot, &mut run, 0.0, &commands);
     for step in 1..=steps {
         let t = step as f64 * dt;
@@ -196,6 +199,7 @@ fn record(robot: &Robot, run: &mut SimRun, t: f64, commands: &[f64]) {
         );
         run.segment_length_m[i].push((front - back).length());
     }
+    run.bar_ground_contacts.push(robot.bar_contact_count());
     let com = robot.centre_of_mass();
     run.com_x_m.push(com.x);
     run.com_y_m.push(com.y);

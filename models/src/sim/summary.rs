@@ -22,6 +22,16 @@ pub struct SimSummary {
     pub predicted_peak_strain: f64,
     /// Share of foot samples in ground contact.
     pub contact_fraction: f64,
+    /// Shortest segment (front to back node) in the window, m (Table 2: 0.073, one wave).
+    pub min_segment_length_m: f64,
+    /// Longest segment in the window, m (Table 2: 0.27, one wave).
+    pub max_segment_length_m: f64,
+    /// Retrograde motion (ch. 10.1): backward over forward travel of the feet in the window,
+    /// summed over all feet and samples; 0 without any backward motion.
+    pub retrograde_ratio: f64,
+    /// The part of `retrograde_ratio` travelled while the foot touches the ground (slip of
+    /// an anchor, rather than a lifted foot carried backwards).
+    pub retrograde_in_contact_ratio: f64,
 }
 
 impl SimRun {
@@ -62,6 +72,27 @@ impl SimRun {
             .iter()
             .flat_map(|s| s[i0..=i1].iter())
             .fold(f64::NEG_INFINITY, |m, &l| m.max((l - e) / e));
+        let (min_segment_length_m, max_segment_length_m) = self
+            .segment_length_m
+            .iter()
+            .flat_map(|s| s[i0..=i1].iter())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| {
+                (lo.min(l), hi.max(l))
+            });
+        let (mut forward, mut backward, mut backward_contact) = (0.0, 0.0, 0.0);
+        for (x, contact) in self.foot_x_m.iter().zip(&self.foot_contact) {
+            for k in i0 + 1..=i1 {
+                let dx = x[k] - x[k - 1];
+                if dx >= 0.0 {
+                    forward += dx;
+                } else {
+                    backward -= dx;
+                    if contact[k] {
+                        backward_contact -= dx;
+                    }
+                }
+            }
+        }
         let contacts: usize = self
             .foot_contact
             .iter()
@@ -76,6 +107,10 @@ impl SimRun {
             peak_strain,
             predicted_peak_strain: self.params.predicted_peak_strain(),
             contact_fraction: contacts as f64 / (n * self.foot_contact.len() as f64),
+            min_segment_length_m,
+            max_segment_length_m,
+            retrograde_ratio: backward / forward,
+            retrograde_in_contact_ratio: backward_contact / forward,
         })
     }
 

@@ -3,12 +3,16 @@
 
 use peristalsis_models::fit::{self, FitOptions, FitProblem, MarkerSeries, Variant};
 use peristalsis_models::signal;
-use peristalsis_models::sim::{self, SimError, SimParams, SimRun, StripKind};
+use peristalsis_models::sim::{self, SimError, SimParams, SimRun, StripKind, TorsionModel};
 
-/// Settling time before the measured window: the ramp plus two body-wave crossings (the
-/// thesis reaches its "maximum average speed after two cycles", Fig. 34).
+/// Settling time before the measured window, as the pipeline's `default_settle_s`: the ramp
+/// plus two cam cycles (the thesis reaches its "maximum average speed after two cycles",
+/// Fig. 34), shortened so that 1.5 cycles remain, but not below the ramp's end.
 fn settle_s(p: &SimParams) -> f64 {
-    p.ramp_s + 2.0 * p.body_wave_period_s / p.n_waves as f64
+    let period = 1.0 / p.cam_frequency_hz();
+    (p.ramp_s + 2.0 * period)
+        .min(p.duration_s - 1.5 * period)
+        .max(p.ramp_s.min(0.5 * p.duration_s))
 }
 
 fn fig31_run(n_waves: usize, duration_s: f64) -> SimRun {
@@ -22,58 +26,123 @@ fn fig31_run(n_waves: usize, duration_s: f64) -> SimRun {
 #[test]
 #[ignore = "probe: prints figures"]
 fn probe() {
+    // Experiments: `W=123 TM=explicit DT=0.00025 BAR=0.168 cargo test -p peristalsis-models --test it
+    // sim::probe -- --ignored --nocapture --exact` (env names below).
     let env = |k: &str, d: f64| {
         std::env::var(k)
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(d)
     };
-    let p = SimParams {
-        duration_s: env("D", 10.0),
-        time_step_s: env("DT", 1e-3),
-        solver_substeps: env("SUB", 8.0) as usize,
-        body_wave_period_s: env("TW", 2.0 / 0.9),
-        torsion_stiffness_nm_per_rad: env("KT", 6.0),
-        axial_rest_length_m: env("AR", 0.15),
-        braid_start_angle_deg: env("AL", 20.0),
-        axial_stiffness_n_per_m: env("KA", 127.0),
-        explicit_torsion: env("XT", 0.0) > 0.0,
-        ..SimParams::fig31(env("W", 1.0) as usize)
-    };
-    let t0 = std::time::Instant::now();
-    let run = sim::simulate(&p).expect("runs");
-    println!("wall {:?} steps {}", t0.elapsed(), run.steps);
-    for k in (0..run.time_s.len()).step_by(if env("V", 0.0) > 0.0 { 50 } else { 1_000_000 }) {
-        let c: String = run
-            .foot_contact
-            .iter()
-            .map(|c| if c[k] { '#' } else { '.' })
-            .collect();
+    let base = SimParams::default();
+    let waves = std::env::var("W").unwrap_or_else(|_| "123".into());
+    for w in waves.chars().filter_map(|c| c.to_digit(10)) {
+        let p = SimParams {
+            duration_s: env("D", 9.0),
+            time_step_s: env("DT", base.time_step_s),
+            solver_substeps: env("SUB", base.solver_substeps as f64) as usize,
+            body_wave_period_s: env("TW", base.body_wave_period_s),
+            torsion_stiffness_nm_per_rad: env("KT", base.torsion_stiffness_nm_per_rad),
+            torsion_damping_nms_per_rad: env("CT", base.torsion_damping_nms_per_rad),
+            axial_rest_length_m: env("AR", base.axial_rest_length_m),
+            braid_start_angle_deg: env("AL", base.braid_start_angle_deg),
+            axial_stiffness_n_per_m: env("KA", base.axial_stiffness_n_per_m),
+            mesh_bar_length_m: std::env::var("BAR").ok().and_then(|s| s.parse().ok()),
+            static_friction: env("MUS", base.static_friction),
+            kinetic_friction: env("MUK", base.kinetic_friction),
+            stick_speed_mps: env("VST", base.stick_speed_mps),
+            torsion_model: match std::env::var("TM").as_deref() {
+                Ok("explicit") => TorsionModel::Explicit,
+                Ok("rapier_motor") => TorsionModel::RapierMotor,
+                _ => base.torsion_model,
+            },
+            ..SimParams::fig31(w as usize)
+        };
+        let t0 = std::time::Instant::now();
+        let run = sim::simulate(&p).expect("runs");
+        let wall = t0.elapsed();
+        for k in (0..run.time_s.len()).step_by(if env("V", 0.0) > 0.0 { 25 } else { 1_000_000 }) {
+            let c: String = run
+                .foot_contact
+                .iter()
+                .map(|c| if c[k] { '#' } else { '.' })
+                .collect();
+            let segs: String = run
+                .segment_length_m
+                .iter()
+                .map(|s| format!("{:4.0}", s[k] * 1000.0))
+                .collect();
+            println!(
+                "t {:5.2} com ({:7.4},{:6.4}) act0 {:.3}/{:.3} gap {:.4} bars {} {} {}",
+                run.time_s[k],
+                run.com_x_m[k],
+                run.com_y_m[k],
+                run.actuator_command_m[0][k],
+                run.actuator_length_m[0][k],
+                run.joint_error_m[k],
+                run.bar_ground_contacts[k],
+                c,
+                segs
+            );
+        }
+        for fr in std::env::var("FR")
+            .unwrap_or_default()
+            .split(',')
+            .filter_map(|t| t.parse::<f64>().ok())
+        {
+            let k = ((fr * p.output_rate_hz).round() as usize).min(run.time_s.len() - 1);
+            for strip in &run.body.strips {
+                let pts: Vec<String> = run
+                    .body
+                    .strip_points(k, strip)
+                    .iter()
+                    .map(|(x, y)| format!("{x:.4},{y:.4}"))
+                    .collect();
+                println!(
+                    "STRIP {} {:?} {} {}",
+                    run.time_s[k],
+                    strip.kind,
+                    strip.segment,
+                    pts.join(" ")
+                );
+            }
+            for i in 0..p.n_segments {
+                println!(
+                    "FOOT {} {} {:.4} {:.4} {}",
+                    run.time_s[k],
+                    i,
+                    run.foot_x_m[i][k],
+                    run.foot_y_m[i][k],
+                    run.foot_contact[i][k]
+                );
+            }
+        }
+        let s = run.summary(settle_s(&p)).expect("window");
+        let both = fit_run(&run, Variant::Both);
+        let bars = run.bar_ground_contacts.iter().sum::<usize>() as f64
+            / run.bar_ground_contacts.len() as f64;
         println!(
-            "t {:5.2} com ({:7.4},{:6.4}) head ({:7.4},{:6.4}) act0 {:.3}/{:.3} gap {:.4} {}",
-            run.time_s[k],
-            run.com_x_m[k],
-            run.com_y_m[k],
-            run.foot_x_m[0][k],
-            run.foot_y_m[0][k],
-            run.actuator_command_m[0][k],
-            run.actuator_length_m[0][k],
-            run.joint_error_m[k],
-            c
+            "bar contacts per sample {bars:.2}; feet backward/forward travel {:.3} (in contact {:.3})",
+            s.retrograde_ratio, s.retrograde_in_contact_ratio
+        );
+        println!(
+            "W {} BL/s {:.4} m/s {:.4} body {:.3} seg {:.3}..{:.3} peak {:.2} contact {:.2} maxgap {:.4} | Qstrain {:.3} Qslip {:.3} ratio {:.3} rmse {:.4} | wall {:.2?}",
+            p.n_waves,
+            s.speed_body_lengths_per_s,
+            s.mean_speed_mps,
+            s.mean_body_length_m,
+            s.min_segment_length_m,
+            s.max_segment_length_m,
+            s.peak_strain,
+            s.contact_fraction,
+            run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x)),
+            both.params.q_strain,
+            both.params.q_slip,
+            both.params.q_slip / both.params.q_strain,
+            both.rmse_position_m,
+            wall
         );
     }
-    let s = run.summary(settle_s(&p)).expect("window");
-    println!(
-        "W {} TW {} BL/s {:.4} m/s {:.4} body {:.3} peak {:.2} contact {:.2} maxgap {:.4}",
-        p.n_waves,
-        p.body_wave_period_s,
-        s.speed_body_lengths_per_s,
-        s.mean_speed_mps,
-        s.mean_body_length_m,
-        s.peak_strain,
-        s.contact_fraction,
-        run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x))
-    );
 }
 
 #[test]
@@ -87,6 +156,13 @@ fn defaults_are_table_2_and_validate() {
         (0.5, 0.08, 0.07)
     );
     assert_eq!(p.torsion_stiffness_nm_per_rad, 6.0);
+    assert_eq!(p.torsion_model, TorsionModel::SpringPair);
+    // The bar of eq. 6-3 (0.2437 m) against the one Table 2's shortest segment implies:
+    // sqrt(0.073^2 + 0.48^2) / 2 = 0.2428 m.
+    assert!((p.bar_length_m() - 0.2437).abs() < 1e-4);
+    assert!((p.bar_length_m() - 0.2428).abs() < 0.005 * 0.2428);
+    assert_eq!(p.built_height_m(), p.relaxed_height_m());
+    assert!((p.built_segment_length_m() - p.rest_segment_length_m()).abs() < 1e-12);
     assert_eq!(
         (p.actuator_stiffness_n_per_m, p.actuator_damping_ns_per_m),
         (640.0, 1.0)
@@ -299,10 +375,12 @@ fn fit_run(run: &SimRun, variant: Variant) -> fit::FitResult {
         .map(|x| signal::savgol_derivative(x, &time, 11))
         .collect();
     let geometry = p.robot_geometry();
+    let only: Option<usize> = std::env::var("FOOT").ok().and_then(|s| s.parse().ok());
     let problem = FitProblem {
         geometry,
         time_s: &time,
         markers: (0..p.n_segments)
+            .filter(|i| only.is_none_or(|o| o == *i))
             .map(|i| MarkerSeries {
                 phase_rad: geometry.actuator_phase_rad(i),
                 x_m: &x[i],
@@ -325,14 +403,18 @@ fn fig31_one_wave_fastest_three_slowest_within_factor_two() {
         let run = fig31_run(waves, 9.0);
         let s = run.summary(settle_s(&run.params)).expect("window");
         println!(
-            "{waves} wave(s): {:.4} BL/s (thesis {}), {:.4} m/s, body {:.3} m, peak strain {:.2} (eq. 6-7 {:.2}), contact {:.2}",
+            "{waves} wave(s): {:.4} BL/s (thesis {}), {:.4} m/s, body {:.3} m, segments {:.3}..{:.3} m, peak strain {:.2} (eq. 6-7 {:.2}), contact {:.2}, retrograde {:.3} (in contact {:.3})",
             s.speed_body_lengths_per_s,
             thesis[waves - 1],
             s.mean_speed_mps,
             s.mean_body_length_m,
+            s.min_segment_length_m,
+            s.max_segment_length_m,
             s.peak_strain,
             s.predicted_peak_strain,
-            s.contact_fraction
+            s.contact_fraction,
+            s.retrograde_ratio,
+            s.retrograde_in_contact_ratio
         );
         speeds.push(s.speed_body_lengths_per_s);
         // The measured peak strain stays below the eq. 6-7 prediction (ch. 10.1: 1.8 < 4.2).
@@ -431,21 +513,28 @@ fn rapier_angular_position_motor_has_no_stiffness() {
 }
 
 #[test]
-fn explicit_torsion_runs_stable() {
-    // Guards the Table 2 torsional springs (explicit torque + implicit damper): the mesh
-    // holds together and stays finite at the default step.
-    let p = SimParams {
-        duration_s: 2.0,
-        n_segments: 8,
-        explicit_torsion: true,
-        ..SimParams::default()
-    };
-    let run = sim::simulate(&p).expect("runs");
-    let worst = run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x));
-    assert!(worst < 0.004, "joint drift {worst} m");
-    assert!(
-        run.com_y_m
-            .iter()
-            .all(|y| y.is_finite() && *y > 0.0 && *y < 1.0)
-    );
+fn every_torsion_model_runs_stable() {
+    // Guards the three torsional spring models: the mesh holds together and stays finite at
+    // the default step.
+    for torsion_model in [
+        TorsionModel::SpringPair,
+        TorsionModel::Explicit,
+        TorsionModel::RapierMotor,
+    ] {
+        let p = SimParams {
+            duration_s: 2.0,
+            n_segments: 8,
+            torsion_model,
+            ..SimParams::default()
+        };
+        let run = sim::simulate(&p).expect("runs");
+        let worst = run.joint_error_m.iter().fold(0.0f64, |m, &x| m.max(x));
+        assert!(worst < 0.004, "{torsion_model:?}: joint drift {worst} m");
+        assert!(
+            run.com_y_m
+                .iter()
+                .all(|y| y.is_finite() && *y > 0.0 && *y < 1.0),
+            "{torsion_model:?}"
+        );
+    }
 }
