@@ -14,5 +14,5 @@ pub mod summary;
 
 pub use actuation::{cam_angle_rad, command_m, eq_7_1_length_m, ramp_weight};
 pub use build::BarSide;
-pub use params::{SimError, SimParams, TorsionModel};
+pub use params::{MAX_SPRING_PAIR_DAMPING_NMS_PER_RAD, SimError, SimParams, TorsionModel};
 pub use run::{BodyFrames, SimRun, Strip, StripKind, simulate};

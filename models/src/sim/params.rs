@@ -33,6 +33,10 @@ fn check(ok: bool, name: &'static str, value: f64, expected: &'static str) -> Re
     }
 }
 
+/// Largest torsional damping the spring-pair model takes, N m s/rad: its linear dampers
+/// (`c / (2 l^2)`, 19 N s/m on 1.3 g pieces at 0.03 N m s/rad) made the 1 ms runs diverge.
+pub const MAX_SPRING_PAIR_DAMPING_NMS_PER_RAD: f64 = 0.01;
+
 /// How the torsional springs of the mesh (Table 2: 6 N m/rad) are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -107,7 +111,8 @@ pub struct SimParams {
     /// Torsional stiffness between the pieces of a bar and across strand crossings,
     /// N m/rad (6).
     pub torsion_stiffness_nm_per_rad: f64,
-    /// Damping of the torsional springs, N m s/rad (0.001; chosen, small).
+    /// Damping of the torsional springs, N m s/rad (0.001; chosen, small; at most 0.01 with
+    /// the spring-pair model).
     pub torsion_damping_nms_per_rad: f64,
     /// How the torsional springs are integrated (default [`TorsionModel::SpringPair`], the
     /// Table 2 springs; see `sim/build.rs` and the README, "Torsional springs").
@@ -321,6 +326,13 @@ impl SimParams {
             "static_friction",
             self.static_friction,
             ">= kinetic_friction",
+        )?;
+        check(
+            self.torsion_model != TorsionModel::SpringPair
+                || self.torsion_damping_nms_per_rad <= MAX_SPRING_PAIR_DAMPING_NMS_PER_RAD,
+            "torsion_damping_nms_per_rad",
+            self.torsion_damping_nms_per_rad,
+            "at most 0.01 N m s/rad with the spring-pair torsion (0.03 diverges at the 1 ms step)",
         )?;
         check(
             self.bar_radius_m < self.foot_radius_m,

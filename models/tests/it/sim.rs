@@ -230,6 +230,20 @@ fn invalid_parameters_are_rejected_before_a_run() {
             },
             "total_mass_kg",
         ),
+        (
+            SimParams {
+                torsion_damping_nms_per_rad: 0.03,
+                ..SimParams::default()
+            },
+            "torsion_damping_nms_per_rad",
+        ),
+        (
+            SimParams {
+                mesh_bar_length_m: Some(0.05),
+                ..SimParams::default()
+            },
+            "mesh_bar_length_m",
+        ),
     ];
     for (p, name) in cases {
         match sim::simulate(&p) {
