@@ -46,7 +46,7 @@ pub enum TorsionModel {
     /// that the pair's torsional stiffness is `k` (within 3 % up to 1 rad of bending). Default.
     SpringPair,
     /// Explicit torque `-k theta` per step plus an implicit pin damper `c + k dt`. Needs a
-    /// step of 0.25 ms to converge (at 1 ms the three-wave run is 2.6 times too fast).
+    /// step of 0.25 ms to converge (at 1 ms the three-wave run is 2.5 times too fast).
     Explicit,
     /// rapier's revolute position motor with `k`: in rapier2d-f64 0.36.1 it has no position
     /// stiffness (a damper of about `2 k dt`), so the mesh is free-hinged. The model before

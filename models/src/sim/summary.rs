@@ -36,7 +36,8 @@ pub struct SimSummary {
 
 impl SimRun {
     /// Strain of segment `segment` per sample: `(length - e) / e` with `e` the undeformed
-    /// segment length (eq. 6-5, 6-6).
+    /// segment length of eq. 6-6 (eq. 6-5), the analytical model's, also when
+    /// `mesh_bar_length_m` gives the mesh another bar.
     pub fn segment_strain(&self, segment: usize) -> Vec<f64> {
         let e = self.params.rest_segment_length_m();
         self.segment_length_m
