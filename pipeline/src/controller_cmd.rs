@@ -123,7 +123,8 @@ pub struct ParamArgs {
     /// Steps to run (`RunTime / dt`; the appendix runs 1800).
     #[arg(long, default_value_t = 1800)]
     pub steps: usize,
-    /// Seed of the Euler noise (xoshiro256** + polar Box-Muller; default 0).
+    /// Seed of the Euler noise (8 xoshiro256+ lanes + Box-Muller, see `controller::noise`;
+    /// default 0).
     #[arg(long, conflicts_with = "no_noise")]
     pub seed: Option<u64>,
     /// The appendix's noise-free branch (`Noise = 0`).
