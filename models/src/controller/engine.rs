@@ -23,8 +23,8 @@ use super::schedule::{ResolvedBlend, TubeSchedule};
 use super::simd;
 use super::spectral::{Spectral, fft_len};
 use rustfft::num_complex::Complex;
-use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
 
 /// The recorded arrays, with the appendix's names (`MovieStorage` slots 1-6, 8, 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -131,10 +131,36 @@ pub struct ControllerRun {
     /// `WieRight` used at each step.
     pub wie_right: Vec<f64>,
     /// The eight arrays in [`StateArray::ALL`] order, one after the other, in one
-    /// allocation: a single large block is reused by the allocator from one run to the
-    /// next, where eight smaller ones were returned to the system and paged in again
-    /// (12 ms of page faults per run on the benchmark machine).
+    /// allocation, which a dropped run leaves to the next run of the same size
+    /// ([`RECORDING_POOL`]).
     data: Vec<f64>,
+}
+
+/// The storage of the last dropped recording, for the next run of the same size in this
+/// process: a fresh 17 MB buffer costs its zeroing or, freshly mapped, 12 ms of page faults
+/// on the benchmark machine, a tenth of which is the whole rest of a run. One buffer at
+/// most is kept.
+static RECORDING_POOL: Mutex<Option<Vec<f64>>> = Mutex::new(None);
+
+/// A recording buffer of `len` values (contents unspecified: every value is written).
+fn recording_buffer(len: usize) -> Vec<f64> {
+    let pooled = RECORDING_POOL.lock().ok().and_then(|mut p| p.take());
+    match pooled {
+        Some(v) if v.len() == len => v,
+        _ => vec![0.0; len],
+    }
+}
+
+impl Drop for ControllerRun {
+    fn drop(&mut self) {
+        let data = std::mem::take(&mut self.data);
+        // Small recordings are cheap to allocate; keeping them would only hold memory.
+        if data.len() >= 1 << 16 {
+            if let Ok(mut pool) = RECORDING_POOL.lock() {
+                *pool = Some(data);
+            }
+        }
+    }
 }
 
 impl ControllerRun {
@@ -212,7 +238,7 @@ pub fn run(params: &ControllerParams, opts: &RunOptions) -> Result<ControllerRun
         time: Vec::with_capacity(steps),
         wie_left: Vec::with_capacity(steps),
         wie_right: Vec::with_capacity(steps),
-        data: vec![0.0; StateArray::ALL.len() * steps * n],
+        data: recording_buffer(StateArray::ALL.len() * steps * n),
     };
     let mut s = 0;
     run_observed(params, opts, |step| {
@@ -300,10 +326,10 @@ pub(crate) struct Engine {
     /// Padded posture LML (input of the direct `Ehat` convolution).
     post: Vec<f64>,
     /// Spectra of `ELong + i EHoop`, `ILeft + i IHoopLeft`, `IRight + i IHoopRight`,
-    /// `lneg + i lpos`, and the product buffer.
-    spec: [Vec<Complex<f64>>; 5],
-    /// Convolution outputs (see `step`).
-    c: [Vec<f64>; 11],
+    /// `lneg + i lpos`.
+    spec: [Vec<Complex<f64>>; 4],
+    /// The five inverse FFTs (two convolutions each, see `step_impl`).
+    out: [Vec<Complex<f64>>; 5],
     /// The six derivatives (sigmoid arguments first), `6 n` values in population order,
     /// one buffer so that the sigmoid runs as one loop.
     deriv: Vec<f64>,
@@ -389,8 +415,19 @@ fn produce_noise(
         let mut block = empty.try_recv().unwrap_or_default();
         block.resize(k * per_step, 0.0);
         rng.fill(&mut block);
-        if filled.send(block).is_err() {
-            return;
+        // Wait for room by yielding rather than sleeping in `send`: a sleeping producer
+        // must be woken by the run's thread (a system call on its critical path) and, on a
+        // virtual machine, its idle CPU woken by the host, which at times took longer than
+        // the two blocks of slack.
+        loop {
+            match filled.try_send(block) {
+                Ok(()) => break,
+                Err(TrySendError::Full(b)) => {
+                    block = b;
+                    std::thread::yield_now();
+                }
+                Err(TrySendError::Disconnected(_)) => return,
+            }
         }
         left -= k;
     }
@@ -451,7 +488,7 @@ impl Engine {
                 b
             },
             spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
-            c: std::array::from_fn(|_| vec![0.0; n]),
+            out: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             deriv: vec![0.0; 6 * n],
             p: p.clone(),
             n,
@@ -593,68 +630,52 @@ impl Engine {
             }
         }
         let pop = |k: usize| &self.pop[k][r..r + n];
-        let [z_e, z_left, z_right, z_l, prod] = &mut self.spec;
+        let [z_e, z_left, z_right, z_l] = &mut self.spec;
         let sp = &mut self.spectral;
         sp.forward_pair(pop(EL), pop(EH), z_e);
         sp.forward_pair(pop(IL), pop(IHL), z_left);
         sp.forward_pair(pop(IR), pop(IHR), z_right);
-        let [
-            c_el,
-            c_eh,
-            c_lneg,
-            c_lpos,
-            inh_el,
-            inh_eh,
-            c_ir_c,
-            c_il_c,
-            c_ihr_c,
-            c_ihl_c,
-            c_ln,
-        ] = &mut self.c;
-        // Ehat * ELong + i Ehat * EHoop.
-        for ((o, z), k) in prod.iter_mut().zip(z_e.iter()).zip(&self.k_e) {
+        // The convolutions stay in their complex buffers, real and imaginary parts read by
+        // the derivative loop: `o_e` = Ehat * (ELong, EHoop), `o_inh` = the summed
+        // inhibition of (ELong, EHoop), `o_left` = IhatCenter * (ILeft, IHoopLeft),
+        // `o_right` = IhatCenter * (IRight, IHoopRight), `o_stretch` = Ehat * (lneg, lpos).
+        let [o_e, o_inh, o_left, o_right, o_stretch] = &mut self.out;
+        for ((o, z), k) in o_e.iter_mut().zip(z_e.iter()).zip(&self.k_e) {
             *o = z * k;
         }
-        sp.inverse_pair(prod, c_el, c_eh);
+        sp.inverse(o_e);
         // The descending and cross inhibition of ELong (real part) and EHoop (imaginary):
         // WieCross EhatLarge * ihavg + WieLeft IhatLeft * ILeft + WieRight IhatRight * IRight,
         // and the same with iavg, IHoopLeft, IHoopRight. The spectrum of
         // `ihavg + i iavg = i conj(x)`, `x = (ILeft + IRight)/2 + i (IHoopLeft + IHoopRight)/2`,
         // is `i conj(X[-k])`, and `X = (z_left + z_right)/2`: no FFT of its own.
         let wc = p.wie_cross;
-        let len = prod.len();
+        let len = o_inh.len();
         for i in 0..len {
             let j = (len - i) % len;
             let x = (z_left[j] + z_right[j]) * 0.5;
             let avg = Complex::new(x.im, x.re);
-            prod[i] = self.k_el[i] * avg * wc
+            o_inh[i] = self.k_el[i] * avg * wc
                 + self.k_left[i] * z_left[i] * wl
                 + self.k_right[i] * z_right[i] * wr;
         }
-        sp.inverse_pair(prod, inh_el, inh_eh);
-        // IhatCenter * ILeft, IHoopLeft; IhatCenter * IRight, IHoopRight.
-        for ((o, z), k) in prod.iter_mut().zip(z_left.iter()).zip(&self.k_center) {
+        sp.inverse(o_inh);
+        for ((o, z), k) in o_left.iter_mut().zip(z_left.iter()).zip(&self.k_center) {
             *o = z * k;
         }
-        sp.inverse_pair(prod, c_il_c, c_ihl_c);
-        for ((o, z), k) in prod.iter_mut().zip(z_right.iter()).zip(&self.k_center) {
+        sp.inverse(o_left);
+        for ((o, z), k) in o_right.iter_mut().zip(z_right.iter()).zip(&self.k_center) {
             *o = z * k;
         }
-        sp.inverse_pair(prod, c_ir_c, c_ihr_c);
+        sp.inverse(o_right);
         if sensing {
             sp.forward_pair(&self.tmp[0], &self.tmp[1], z_l);
-            for ((o, z), k) in prod.iter_mut().zip(z_l.iter()).zip(&self.k_e) {
+            for ((o, z), k) in o_stretch.iter_mut().zip(z_l.iter()).zip(&self.k_e) {
                 *o = z * k;
             }
-            sp.inverse_pair(prod, c_lneg, c_lpos);
-            // Ehat * LMLNormalized, by linearity.
-            for ((o, a), b) in c_ln.iter_mut().zip(c_lneg.iter()).zip(c_lpos.iter()) {
-                *o = a + b;
-            }
+            sp.inverse(o_stretch);
         } else {
-            c_lneg.fill(0.0);
-            c_lpos.fill(0.0);
-            c_ln.fill(0.0);
+            o_stretch.fill(Complex::new(0.0, 0.0));
         }
 
         let (alpha, cpg, ss) = (p.alpha, p.cpg_strength, p.sense_strength);
@@ -663,10 +684,14 @@ impl Engine {
         // checks, which would keep them scalar.
         {
             let (g, sense) = (&g[..n], &sense[..n]);
-            let (c_el, c_eh, inh_el, inh_eh) = (&c_el[..n], &c_eh[..n], &inh_el[..n], &inh_eh[..n]);
-            let (c_ir_c, c_il_c, c_ihr_c, c_ihl_c) =
-                (&c_ir_c[..n], &c_il_c[..n], &c_ihr_c[..n], &c_ihl_c[..n]);
-            let (c_lneg, c_lpos, c_ln) = (&c_lneg[..n], &c_lpos[..n], &c_ln[..n]);
+            let [o_e, o_inh, o_left, o_right, o_stretch] = &self.out;
+            let (o_e, o_inh, o_left, o_right, o_stretch) = (
+                &o_e[..n],
+                &o_inh[..n],
+                &o_left[..n],
+                &o_right[..n],
+                &o_stretch[..n],
+            );
             let (a_el, rest) = self.deriv.split_at_mut(n);
             let (a_eh, rest) = rest.split_at_mut(n);
             let (a_ir, rest) = rest.split_at_mut(n);
@@ -681,27 +706,34 @@ impl Engine {
                 &mut a_ihl[..n],
             );
             for i in 0..n {
+                let (c_el, c_eh) = (o_e[i].re, o_e[i].im);
+                let (inh_el, inh_eh) = (o_inh[i].re, o_inh[i].im);
+                let (c_il_c, c_ihl_c) = (o_left[i].re, o_left[i].im);
+                let (c_ir_c, c_ihr_c) = (o_right[i].re, o_right[i].im);
+                let (c_lneg, c_lpos) = (o_stretch[i].re, o_stretch[i].im);
+                // Ehat * LMLNormalized, by linearity.
+                let c_ln = c_lneg + c_lpos;
                 let gi = g[i];
                 let sg = ss * sense[i];
-                let net = cpg * (p.wee_long * gi * c_el[i] - inh_el[i]);
-                let sens = sg * (-p.we_lml * c_ln[i].min(0.0));
+                let net = cpg * (p.wee_long * gi * c_el - inh_el);
+                let sens = sg * (-p.we_lml * c_ln.min(0.0));
                 a_el[i] = alpha * (net + sens);
 
-                let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_ir_c[i]);
-                a_ir[i] = alpha * (net + sg * (-wl * c_lneg[i]));
+                let net = cpg * (p.wei * gi * c_el - p.wii * c_ir_c);
+                a_ir[i] = alpha * (net + sg * (-wl * c_lneg));
 
-                let net = cpg * (p.wei * gi * c_el[i] - p.wii * c_il_c[i]);
-                a_il[i] = alpha * (net + sg * (-wr * c_lneg[i]));
+                let net = cpg * (p.wei * gi * c_el - p.wii * c_il_c);
+                a_il[i] = alpha * (net + sg * (-wr * c_lneg));
 
-                let net = cpg * (p.wee_hoop * gi * c_eh[i] - inh_eh[i]);
-                let sens = sg * (p.we_lml * c_ln[i].max(0.0));
+                let net = cpg * (p.wee_hoop * gi * c_eh - inh_eh);
+                let sens = sg * (p.we_lml * c_ln.max(0.0));
                 a_eh[i] = alpha * (net + sens);
 
-                let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihr_c[i]);
-                a_ihr[i] = alpha * (net + sg * (wl * c_lpos[i]));
+                let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihr_c);
+                a_ihr[i] = alpha * (net + sg * (wl * c_lpos));
 
-                let net = cpg * (p.wei * gi * c_eh[i] - p.wii * c_ihl_c[i]);
-                a_ihl[i] = alpha * (net + sg * (wr * c_lpos[i]));
+                let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihl_c);
+                a_ihl[i] = alpha * (net + sg * (wr * c_lpos));
             }
         }
         for v in self.deriv.iter_mut() {

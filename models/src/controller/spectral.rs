@@ -99,13 +99,9 @@ impl Spectral {
         self.fwd.process_with_scratch(out, &mut self.scratch);
     }
 
-    /// Inverse FFT of `spec` in place; `x` gets the real part, `y` the imaginary part, of
-    /// the first `x.len()` samples.
-    pub(crate) fn inverse_pair(&mut self, spec: &mut [Complex<f64>], x: &mut [f64], y: &mut [f64]) {
+    /// Inverse FFT of `spec` in place (the real and imaginary parts are the two
+    /// convolutions).
+    pub(crate) fn inverse(&mut self, spec: &mut [Complex<f64>]) {
         self.inv.process_with_scratch(spec, &mut self.scratch);
-        for ((z, a), b) in spec.iter().zip(x.iter_mut()).zip(y.iter_mut()) {
-            *a = z.re;
-            *b = z.im;
-        }
     }
 }
