@@ -314,6 +314,39 @@ fn lookup_slices_equals_elementwise_lookup() {
 }
 
 #[test]
+fn reused_recording_buffer_is_fully_overwritten() {
+    // Guards the recording pool: a run writing into the buffer a dropped run of the same
+    // size left behind gets every value from its own steps (compared with the states
+    // handed to `run_observed`).
+    let steps = 400;
+    let first = run(
+        &ControllerParams::closed_loop(),
+        &RunOptions {
+            steps,
+            noise: Noise::Seeded(3),
+        },
+    )
+    .expect("first");
+    drop(first);
+    let p = ControllerParams::open_loop();
+    let opts = RunOptions {
+        steps,
+        noise: Noise::Off,
+    };
+    let second = run(&p, &opts).expect("second");
+    let mut observed: Vec<Vec<f64>> = vec![Vec::new(); StateArray::ALL.len()];
+    run_observed(&p, &opts, |step| {
+        for (o, a) in observed.iter_mut().zip(StateArray::ALL) {
+            o.extend_from_slice(step.state(a));
+        }
+    })
+    .expect("observed");
+    for (o, a) in observed.iter().zip(StateArray::ALL) {
+        assert_eq!(second.array(a), &o[..], "{}", a.name());
+    }
+}
+
+#[test]
 fn shared_lookup_table_is_built_once_and_equals_a_fresh_one() {
     // Guards the per-process table cache: one table per (res, spring, rest) key, equal to
     // a freshly solved one, a different key a different table.
