@@ -223,6 +223,10 @@ pub fn run_json(id: &str, params: &SimParams, summary: Option<&SimSummary>, from
             "peak_strain": num(s.peak_strain),
             "predicted_peak_strain": num(s.predicted_peak_strain),
             "contact_fraction": num(s.contact_fraction),
+            "min_segment_length_m": num(s.min_segment_length_m),
+            "max_segment_length_m": num(s.max_segment_length_m),
+            "retrograde_ratio": num(s.retrograde_ratio),
+            "retrograde_in_contact_ratio": num(s.retrograde_in_contact_ratio),
         })),
     })
 }

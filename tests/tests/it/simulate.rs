@@ -94,6 +94,20 @@ fn simulate_writes_every_output_and_one_wave_is_faster_than_three() {
                 < s["predicted_peak_strain"].as_f64().expect("pred"),
             "peak strain below eq. 6-7"
         );
+        // The segment range and retrograde motion (ch. 10.1) are reported, and consistent.
+        let (lo, hi) = (
+            s["min_segment_length_m"].as_f64().expect("min"),
+            s["max_segment_length_m"].as_f64().expect("max"),
+        );
+        assert!(
+            0.0 < lo && lo < hi && hi < 1.0,
+            "segment range {lo}..{hi} m"
+        );
+        let back = s["retrograde_ratio"].as_f64().expect("retrograde");
+        let back_contact = s["retrograde_in_contact_ratio"]
+            .as_f64()
+            .expect("in contact");
+        assert!((0.0..=1.0).contains(&back) && (0.0..=back).contains(&back_contact));
         speeds.push(bl);
         let fit = read_json(&d.join("fit.json"));
         assert_eq!(fit["source_format"], "generated");
