@@ -276,6 +276,12 @@ impl StepView<'_> {
 /// Runs the controller like [`run`] but hands each step's state to `observe` instead of
 /// recording it: for measures that need a few arrays or a summary (a sweep cell keeps one
 /// array after the transients), without the memory of a full recording.
+///
+/// A seeded run of at least 64 steps, called outside a rayon pool on a machine with two or
+/// more cores, draws its noise on a second thread that stays ahead by two blocks of 32 steps
+/// and waits by yielding: that core stays busy until the run ends, however slow `observe`
+/// is. Inside a rayon pool (a sweep) the noise is drawn on the run's own thread. The results
+/// are the same either way.
 pub fn run_observed(
     params: &ControllerParams,
     opts: &RunOptions,
