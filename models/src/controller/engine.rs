@@ -19,7 +19,7 @@ use super::kernels::{Conv, boundary_lr, long_flat_offset_hat, mech_boundary};
 use super::lookup::KinLookup;
 use super::noise::{NOISE_ROWS, NormalRng};
 use super::params::ControllerParams;
-use super::schedule::{ResolvedBlend, TubeSchedule};
+use super::schedule::ResolvedBlend;
 use super::simd;
 use super::spectral::{Spectral, fft_len};
 use rustfft::num_complex::Complex;
@@ -298,9 +298,8 @@ pub fn run_observed(
     })
 }
 
-/// Working state of a run. The six population arrays live in zero-padded buffers (the
-/// layout of the direct posture convolution); the network convolutions run through
-/// [`Spectral`].
+/// Working state of a run. The network convolutions run through [`Spectral`], the posture
+/// convolution directly on the zero-padded `post`.
 #[derive(Debug, Clone)]
 pub(crate) struct Engine {
     p: ControllerParams,
@@ -323,7 +322,7 @@ pub(crate) struct Engine {
     /// `n` ones: the soft-end factor of the arrays without soft ends.
     ones: Vec<f64>,
     blend: ResolvedBlend,
-    /// Padded population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
+    /// Population arrays, `[ELong, EHoop, IRight, ILeft, IHoopRight, IHoopLeft]`.
     pop: [Vec<f64>; 6],
     lml: Vec<f64>,
     hml: Vec<f64>,
@@ -345,17 +344,19 @@ pub(crate) struct Engine {
 /// `+ sdt z amp` (`NOISY`), then clipped to `[lo, hi]` (`CLIP`), element by element in that
 /// order (the appendix's).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::type_complexity)]
 fn integrate<const NOISY: bool, const CLIP: bool>(
-    x: &mut [f64],
-    d: &[f64],
-    soft: &[f64],
-    z: &[f64],
-    dt: f64,
-    sdt: f64,
-    amp: f64,
-    lo: f64,
-    hi: f64,
+    (x, d, soft, z, dt, sdt, amp, lo, hi): (
+        &mut [f64],
+        &[f64],
+        &[f64],
+        &[f64],
+        f64,
+        f64,
+        f64,
+        f64,
+        f64,
+    ),
 ) {
     let n = x.len();
     let (d, soft, z) = (&d[..n], &soft[..n], &z[..n]);
@@ -456,16 +457,12 @@ impl Engine {
         let n = p.worm_length;
         let r = p.excitatory_radius;
         let taps = |spread, shift| long_flat_offset_hat(spread, r, shift);
-        let padded = |v: f64| {
-            let mut b = vec![0.0; n + 2 * r];
-            b[r..r + n].fill(v);
-            b
-        };
         let mut spectral = Spectral::new(fft_len(n, r));
         let len = spectral.len();
+        let ehat = taps(p.espread, 0.0);
         Ok(Engine {
-            ehat: Conv::new(&taps(p.espread, 0.0)),
-            k_e: spectral.kernel(&taps(p.espread, 0.0)),
+            ehat: Conv::new(&ehat),
+            k_e: spectral.kernel(&ehat),
             k_el: spectral.kernel(&taps(p.espread_large, 0.0)),
             k_left: spectral.kernel(&taps(p.ispread, p.offset_left)),
             k_right: spectral.kernel(&taps(p.ispread, p.offset_right)),
@@ -478,21 +475,18 @@ impl Engine {
             ones: vec![1.0; n],
             blend: p.blend.resolve(p),
             pop: [
-                padded(p.init_e),
-                padded(p.init_e),
-                padded(p.init_i),
-                padded(p.init_i),
-                padded(p.init_i),
-                padded(p.init_i),
+                vec![p.init_e; n],
+                vec![p.init_e; n],
+                vec![p.init_i; n],
+                vec![p.init_i; n],
+                vec![p.init_i; n],
+                vec![p.init_i; n],
             ],
             lml: vec![p.init_lml; n],
             hml: vec![p.init_hml; n],
             tmp: std::array::from_fn(|_| vec![0.0; n]),
-            post: {
-                let mut b = padded(0.0);
-                b.resize(n + 2 * r + Conv::tail_room(n), 0.0);
-                b
-            },
+            // `r` zeros before the posture, `r` plus the convolution's tail room after.
+            post: vec![0.0; n + 2 * r + Conv::tail_room(n)],
             spec: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             out: std::array::from_fn(|_| vec![Complex::new(0.0, 0.0); len]),
             deriv: vec![0.0; 6 * n],
@@ -504,11 +498,10 @@ impl Engine {
 
     /// The current value of an array.
     pub(crate) fn state(&self, a: StateArray) -> &[f64] {
-        let (n, r) = (self.n, self.r);
         match a {
             StateArray::Lml => &self.lml,
             StateArray::Hml => &self.hml,
-            _ => &self.pop[a.index()][r..r + n],
+            _ => &self.pop[a.index()],
         }
     }
 
@@ -621,10 +614,10 @@ impl Engine {
         let r = self.r;
         let p = &self.p;
 
-        let (g, sense) = self.blend.at(t);
+        let (g, sense, any_sense) = self.blend.at(t);
         // With no sensory share anywhere (the open loop) the stretch convolutions are
         // multiplied by zero: skip them (adding the signed zeros they give changes nothing).
-        let sensing = p.sense_strength != 0.0 && sense.iter().any(|&s| s != 0.0);
+        let sensing = p.sense_strength != 0.0 && any_sense;
 
         // The stretch inputs.
         {
@@ -635,7 +628,7 @@ impl Engine {
                 *pos = v.max(0.0);
             }
         }
-        let pop = |k: usize| &self.pop[k][r..r + n];
+        let pop = |k: usize| &self.pop[k][..n];
         let [z_e, z_left, z_right, z_l] = &mut self.spec;
         let sp = &mut self.spectral;
         sp.forward_pair(pop(EL), pop(EH), z_e);
@@ -746,7 +739,7 @@ impl Engine {
             *v = sigmoid_with::<F>(*v);
         }
         for (k, d) in self.deriv.chunks_exact_mut(n).enumerate() {
-            let x = &self.pop[k][r..r + n];
+            let x = &self.pop[k][..n];
             let d = &mut d[..n];
             // Dividing by a time constant of 1 is exact: skipping it keeps the bits and
             // saves a vector division per element (the presets have te = ti = 1).
@@ -787,34 +780,17 @@ impl Engine {
             } else {
                 &self.ones[..n]
             };
-            let x = &mut self.pop[k][r..r + n];
+            let x = &mut self.pop[k][..n];
             let row = NOISE_SLOT.iter().position(|&slot| slot == k).unwrap_or(0);
             let amp = if k == EL || k == EH { p.ne } else { p.ni };
-            match (noise, p.clipped) {
-                (Some(z), true) => integrate::<true, true>(
-                    x,
-                    d,
-                    soft,
-                    &z[row * n..(row + 1) * n],
-                    dt,
-                    sdt,
-                    amp,
-                    lo,
-                    hi,
-                ),
-                (Some(z), false) => integrate::<true, false>(
-                    x,
-                    d,
-                    soft,
-                    &z[row * n..(row + 1) * n],
-                    dt,
-                    sdt,
-                    amp,
-                    lo,
-                    hi,
-                ),
-                (None, true) => integrate::<false, true>(x, d, soft, soft, dt, sdt, amp, lo, hi),
-                (None, false) => integrate::<false, false>(x, d, soft, soft, dt, sdt, amp, lo, hi),
+            // Without noise `z` is never read; any slice of length n does.
+            let z = noise.map_or(soft, |z| &z[row * n..(row + 1) * n]);
+            let args = (x, d, soft, z, dt, sdt, amp, lo, hi);
+            match (noise.is_some(), p.clipped) {
+                (true, true) => integrate::<true, true>(args),
+                (true, false) => integrate::<true, false>(args),
+                (false, true) => integrate::<false, true>(args),
+                (false, false) => integrate::<false, false>(args),
             }
         }
         // HML is recomputed from the new LML below, and of LML only the two end elements
@@ -834,27 +810,14 @@ impl Engine {
         let post = &mut self.post;
         post[r] = self.lml[0];
         post[r + n - 1] = self.lml[n - 1];
-        let (el, eh) = (
-            &self.pop[EL][r + 1..r + n - 1],
-            &self.pop[EH][r + 1..r + n - 1],
-        );
+        let (el, eh) = (&self.pop[EL][1..n - 1], &self.pop[EH][1..n - 1]);
         let inner = &mut post[r + 1..r + n - 1];
         self.lookup
             .lookup_slices(el, eh, &mut self.lookup_index, inner);
-        match &p.tube {
-            TubeSchedule::Everywhere => {
-                for o in inner.iter_mut() {
-                    *o = o.max(p.min_length);
-                }
-            }
-            TubeSchedule::Off => {}
-            tube => {
-                for (i, o) in inner.iter_mut().enumerate() {
-                    // Element i + 2 in the appendix's 1-based numbering.
-                    if tube.constrained(i + 2, t) {
-                        *o = o.max(p.min_length);
-                    }
-                }
+        for (i, o) in inner.iter_mut().enumerate() {
+            // Element i + 2 in the appendix's 1-based numbering.
+            if p.tube.constrained(i + 2, t) {
+                *o = o.max(p.min_length);
             }
         }
         self.ehat.apply::<F>(post, &mut self.lml);

@@ -144,10 +144,17 @@ impl KinLookup {
     /// the table (the clip keeps E <= 1, so the clamp only guards against `MaxOutput > 1`).
     #[inline(always)]
     pub fn lookup(&self, e_long: f64, e_hoop: f64) -> f64 {
+        self.table[self.index(e_long, e_hoop) as usize]
+    }
+
+    /// Row-major table index `(jj - 1) res + (kk - 1)` of [`KinLookup::lookup`], in `i32`
+    /// arithmetic so that a loop over elements vectorises.
+    #[inline(always)]
+    fn index(&self, e_long: f64, e_hoop: f64) -> u32 {
         let r = self.res as f64;
-        let jj = (e_long * r).max(1.0).round().min(r) as usize;
-        let kk = (e_hoop * r).max(1.0).round().min(r) as usize;
-        self.get(jj, kk)
+        let jj = (e_long * r).max(1.0).round().min(r) as i32;
+        let kk = (e_hoop * r).max(1.0).round().min(r) as i32;
+        ((jj - 1) * self.res as i32 + (kk - 1)) as u32
     }
 
     /// [`KinLookup::lookup`] of every element pair: `out[i] = lookup(e_long[i], e_hoop[i])`.
@@ -166,12 +173,8 @@ impl KinLookup {
             .min(e_long.len())
             .min(e_hoop.len())
             .min(index.len());
-        let r = self.res as f64;
-        let res = self.res as i32;
         for ((ix, &e), &h) in index[..n].iter_mut().zip(&e_long[..n]).zip(&e_hoop[..n]) {
-            let jj = (e * r).max(1.0).round().min(r) as i32;
-            let kk = (h * r).max(1.0).round().min(r) as i32;
-            *ix = ((jj - 1) * res + (kk - 1)) as u32;
+            *ix = self.index(e, h);
         }
         let last = self.table.len() - 1;
         for (o, &ix) in out[..n].iter_mut().zip(&index[..n]) {

@@ -113,17 +113,32 @@ impl Fig40Profile {
 /// Network and sensory shares per element, possibly switching once in time.
 #[derive(Debug, Clone)]
 pub(crate) struct ResolvedBlend {
-    pub g: Vec<f64>,
-    pub sense: Vec<f64>,
+    g: Vec<f64>,
+    sense: Vec<f64>,
     /// `(switch_time, g, sense)` in force for `t > switch_time`.
-    pub after: Option<(f64, Vec<f64>, Vec<f64>)>,
+    after: Option<(f64, Vec<f64>, Vec<f64>)>,
+    /// Whether `sense`, and the `after` sense, have a non-zero element (decided once, not
+    /// every step).
+    senses: (bool, bool),
 }
 
 impl ResolvedBlend {
-    pub(crate) fn at(&self, t: f64) -> (&[f64], &[f64]) {
+    fn new(g: Vec<f64>, sense: Vec<f64>, after: Option<(f64, Vec<f64>, Vec<f64>)>) -> Self {
+        let any = |s: &[f64]| s.iter().any(|&v| v != 0.0);
+        let senses = (any(&sense), after.as_ref().is_some_and(|(_, _, s)| any(s)));
+        ResolvedBlend {
+            g,
+            sense,
+            after,
+            senses,
+        }
+    }
+
+    /// `(G, sensory share, whether any sensory share is non-zero)` in force at `t`.
+    pub(crate) fn at(&self, t: f64) -> (&[f64], &[f64], bool) {
         match &self.after {
-            Some((ts, g, s)) if t > *ts => (g, s),
-            _ => (&self.g, &self.sense),
+            Some((ts, g, s)) if t > *ts => (g, s, self.senses.1),
+            _ => (&self.g, &self.sense, self.senses.0),
         }
     }
 }
@@ -154,11 +169,7 @@ impl BlendProfile {
         let n = p.worm_length;
         let dec = || decrement(n, p.dec_start, p.dec_center, p.dec_min, p.dec_max);
         let one_minus = |g: &[f64]| g.iter().map(|v| 1.0 - v).collect::<Vec<_>>();
-        let plain = |g: Vec<f64>, sense: Vec<f64>| ResolvedBlend {
-            g,
-            sense,
-            after: None,
-        };
+        let plain = |g: Vec<f64>, sense: Vec<f64>| ResolvedBlend::new(g, sense, None);
         match self {
             BlendProfile::Decrement => {
                 let g = dec();
@@ -167,11 +178,11 @@ impl BlendProfile {
             }
             BlendProfile::PureNetwork => plain(vec![1.0; n], vec![0.0; n]),
             BlendProfile::PureSensory => plain(vec![0.0; n], vec![1.0; n]),
-            BlendProfile::SensoryAfterNetworkStart { switch_time } => ResolvedBlend {
-                g: vec![1.0; n],
-                sense: vec![0.0; n],
-                after: Some((*switch_time, vec![0.0; n], vec![1.0; n])),
-            },
+            BlendProfile::SensoryAfterNetworkStart { switch_time } => ResolvedBlend::new(
+                vec![1.0; n],
+                vec![0.0; n],
+                Some((*switch_time, vec![0.0; n], vec![1.0; n])),
+            ),
             BlendProfile::DecrementedNoSensing => plain(dec(), vec![0.0; n]),
             BlendProfile::Custom { g, sense } => {
                 let s = sense.clone().unwrap_or_else(|| one_minus(g));
