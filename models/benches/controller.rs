@@ -35,143 +35,129 @@ fn env_usize(name: &str, default: usize) -> usize {
         .unwrap_or(default)
 }
 
+/// Wall times of `runs` calls of `f`, and the sum of the check values `f` returns (printed,
+/// so the work cannot be optimised away).
+fn time_runs(runs: usize, mut f: impl FnMut(usize) -> f64) -> (Vec<Duration>, f64) {
+    let mut times = Vec::with_capacity(runs);
+    let mut check = 0.0;
+    for k in 0..runs {
+        let t0 = Instant::now();
+        check += f(k);
+        times.push(t0.elapsed());
+    }
+    (times, check)
+}
+
+/// `median M ms (min m)`.
+fn summary(times: &[Duration]) -> String {
+    format!(
+        "median {:.2} ms (min {:.2})",
+        median(times.to_vec()).as_secs_f64() * 1e3,
+        min(times).as_secs_f64() * 1e3
+    )
+}
+
+/// An observed (unrecorded) closed-loop run; returns a check value.
+fn observed(params: &ControllerParams, noise: Noise) -> f64 {
+    let opts = RunOptions { steps: 1800, noise };
+    let mut last = 0.0;
+    run_observed(params, &opts, |step| {
+        last += step.state(StateArray::Lml)[75]
+    })
+    .expect("run");
+    last
+}
+
 fn main() {
     let runs = env_usize("BENCH_RUNS", 21);
-    // `BENCH_PROFILE=1`: only the observed noise-free run, repeated, for `perf record`.
-    // `BENCH_PROFILE=2`: observed runs with noise off, external, seeded, interleaved;
-    // `BENCH_PROFILE=3`: seeded only.
-    if env_usize("BENCH_PROFILE", 0) == 1 {
-        let quiet = RunOptions {
-            steps: 1800,
-            noise: Noise::Off,
-        };
-        let params = ControllerParams::closed_loop();
-        let mut times = Vec::with_capacity(runs);
-        let mut last = 0.0;
-        for _ in 0..runs {
-            let t0 = Instant::now();
-            run_observed(&params, &quiet, |step| {
-                last += step.state(StateArray::Lml)[75]
-            })
-            .expect("run");
-            times.push(t0.elapsed());
-        }
-        println!(
-            "observed noise-free run: median {:.2} ms [check {last:.3}]",
-            median(times).as_secs_f64() * 1e3
-        );
-        return;
-    }
-    if let p @ 2..=3 = env_usize("BENCH_PROFILE", 0) {
-        let params = ControllerParams::closed_loop();
+    let params = ControllerParams::closed_loop();
+    // `BENCH_PROFILE=1`: only the observed noise-free run, repeated, for `perf record`;
+    // `2`: observed runs with noise off, external and seeded, interleaved; `3`: seeded only.
+    let profile = env_usize("BENCH_PROFILE", 0);
+    if (1..=3).contains(&profile) {
         let seq = peristalsis_models::controller::noise::noise_sequence(7, 1800, 150);
-        let modes = if p == 2 {
-            vec![Noise::Off, Noise::External(&seq), Noise::Seeded(7)]
-        } else {
-            vec![Noise::Seeded(7)]
+        let modes: Vec<(&str, Noise)> = match profile {
+            1 => vec![("off", Noise::Off)],
+            2 => vec![
+                ("off", Noise::Off),
+                ("external", Noise::External(&seq)),
+                ("seeded", Noise::Seeded(7)),
+            ],
+            _ => vec![("seeded", Noise::Seeded(7))],
         };
         let mut times = vec![Vec::with_capacity(runs); modes.len()];
-        let mut last = 0.0;
+        let mut check = 0.0;
         for _ in 0..runs {
-            for (k, noise) in modes.iter().enumerate() {
-                let opts = RunOptions {
-                    steps: 1800,
-                    noise: *noise,
-                };
+            for (k, (_, noise)) in modes.iter().enumerate() {
                 let t0 = Instant::now();
-                run_observed(&params, &opts, |step| {
-                    last += step.state(StateArray::Lml)[75]
-                })
-                .expect("run");
+                check += observed(&params, *noise);
                 times[k].push(t0.elapsed());
             }
         }
-        let names: &[&str] = if p == 2 {
-            &["off", "external", "seeded"]
-        } else {
-            &["seeded"]
-        };
-        for (name, t) in names.iter().zip(times) {
-            println!(
-                "observed, noise {name}: median {:.2} ms (min {:.2})",
-                median(t.clone()).as_secs_f64() * 1e3,
-                min(&t).as_secs_f64() * 1e3
-            );
+        for ((name, _), t) in modes.iter().zip(&times) {
+            println!("observed, noise {name}: {}", summary(t));
         }
-        println!("[check {last:.3}]");
+        println!("[check {check:.3}]");
         return;
     }
-    let params = ControllerParams::closed_loop();
+
     let opts = RunOptions {
         steps: 1800,
         noise: Noise::Seeded(7),
     };
-    let mut times = Vec::with_capacity(runs);
-    let mut check = 0.0;
-    let t0 = Instant::now();
-    let cold = run(&params, &opts).expect("run");
-    let cold_ms = t0.elapsed().as_secs_f64() * 1e3;
-    check += cold.row_sum(StateArray::Lml, 1799);
-    drop(cold);
-    println!("controller run, first in the process (cold): {cold_ms:.2} ms");
-    for _ in 0..runs {
-        let t0 = Instant::now();
-        let r = run(&params, &opts).expect("run");
-        times.push(t0.elapsed());
-        check += r.row_sum(StateArray::Lml, 1799);
-    }
+    let (cold, mut check) = time_runs(1, |_| {
+        run(&params, &opts)
+            .expect("run")
+            .row_sum(StateArray::Lml, 1799)
+    });
     println!(
-        "controller run, 1800 steps, 150 elements: median {:.2} ms (min {:.2}) over {runs} runs (target < 20 ms) [check {check:.3}]",
-        median(times.clone()).as_secs_f64() * 1e3,
-        min(&times).as_secs_f64() * 1e3
+        "controller run, first in the process (cold): {:.2} ms",
+        cold[0].as_secs_f64() * 1e3
     );
-    let mut times = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let t0 = Instant::now();
-        let mut last = 0.0;
-        run_observed(&params, &opts, |step| {
-            last = step.state(StateArray::Lml)[75]
-        })
-        .expect("run");
-        times.push(t0.elapsed());
-        check += last;
-    }
+    let (times, c) = time_runs(runs, |_| {
+        run(&params, &opts)
+            .expect("run")
+            .row_sum(StateArray::Lml, 1799)
+    });
+    check += c;
     println!(
-        "controller run, 1800 steps, noise on, observed without recording: median {:.2} ms (min {:.2}) [check {check:.3}]",
-        median(times.clone()).as_secs_f64() * 1e3,
-        min(&times).as_secs_f64() * 1e3
+        "controller run, 1800 steps, 150 elements: {} over {runs} runs (target < 20 ms) [check {check:.3}]",
+        summary(&times)
     );
-    let mut times = Vec::with_capacity(runs);
+    let (times, c) = time_runs(runs, |_| observed(&params, Noise::Seeded(7)));
+    check += c;
+    println!(
+        "controller run, 1800 steps, noise on, observed without recording: {} [check {check:.3}]",
+        summary(&times)
+    );
     let mut buf = vec![0.0; 900];
-    for seed in 0..runs {
-        let t0 = Instant::now();
+    let (times, c) = time_runs(runs, |seed| {
         let mut rng = NormalRng::new(seed as u64);
+        let mut sum = 0.0;
         for _ in 0..1800 {
             rng.fill(&mut buf);
-            check += buf[7];
+            sum += buf[7];
         }
-        times.push(t0.elapsed());
-    }
+        sum
+    });
+    check += c;
     println!(
-        "noise of one run, 1800 x 900 normals: median {:.2} ms (min {:.2}) [check {check:.3}]",
-        median(times.clone()).as_secs_f64() * 1e3,
-        min(&times).as_secs_f64() * 1e3
+        "noise of one run, 1800 x 900 normals: {} [check {check:.3}]",
+        summary(&times)
     );
     let quiet = RunOptions {
         steps: 1800,
         noise: Noise::Off,
     };
-    let mut times = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let t0 = Instant::now();
-        let r = run(&params, &quiet).expect("run");
-        times.push(t0.elapsed());
-        check += r.row_sum(StateArray::ELong, 1799);
-    }
+    let (times, c) = time_runs(runs, |_| {
+        run(&params, &quiet)
+            .expect("run")
+            .row_sum(StateArray::ELong, 1799)
+    });
+    check += c;
     println!(
-        "controller run, 1800 steps, noise off: median {:.2} ms (min {:.2}) over {runs} runs [check {check:.3}]",
-        median(times.clone()).as_secs_f64() * 1e3,
-        min(&times).as_secs_f64() * 1e3
+        "controller run, 1800 steps, noise off: {} over {runs} runs [check {check:.3}]",
+        summary(&times)
     );
 
     let n = env_usize("BENCH_SWEEP_N", 32);
