@@ -513,38 +513,52 @@ impl Robot {
 mod tests {
     use super::*;
 
-    /// Angle of a 1.3 g, 8 cm piece pinned to the ground by a spring pair of 6 N m/rad after
-    /// `steps` ms under the constant torque `torque_nm`.
-    fn deflection_rad(torque_nm: f64, steps: usize) -> f64 {
+    /// Half the length of the test piece, m.
+    const HALF_M: f64 = 0.04;
+
+    /// A world without gravity, with the simulation's step settings, holding a 1.3 g, 8 cm
+    /// piece pinned at one end to a fixed body by a revolute joint that `configure` may add
+    /// to (a motor); returns the world, the fixed body and the piece.
+    fn pinned_piece(
+        configure: impl FnOnce(GenericJointBuilder) -> GenericJointBuilder,
+    ) -> (PhysicsWorld, RigidBodyHandle, RigidBodyHandle) {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
         world.integration_parameters.dt = 1e-3;
         world.integration_parameters.num_solver_iterations = 8;
         world.integration_parameters.length_unit = 0.05;
         let fixed = world.insert_body(RigidBodyBuilder::fixed());
-        let half = 0.04;
         let piece = world.insert_body(
             RigidBodyBuilder::dynamic()
-                .translation(Vector::new(half, 0.0))
+                .translation(Vector::new(HALF_M, 0.0))
                 .can_sleep(false),
         );
         world.colliders.insert_with_parent(
-            ColliderBuilder::capsule_x(half, 0.003).mass(0.19 / 144.0),
+            ColliderBuilder::capsule_x(HALF_M, 0.003).mass(0.19 / 144.0),
             piece,
             &mut world.bodies,
         );
-        let pin = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-            .local_frame1(Pose::new(Vector::ZERO, 0.0))
-            .local_frame2(Pose::new(Vector::new(-half, 0.0), 0.0))
-            .build();
+        let pin = configure(
+            GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(Pose::new(Vector::ZERO, 0.0))
+                .local_frame2(Pose::new(Vector::new(-HALF_M, 0.0), 0.0)),
+        )
+        .build();
         world.impulse_joints.insert(fixed, piece, pin, true);
+        (world, fixed, piece)
+    }
+
+    /// Angle of the pinned piece held by a spring pair of 6 N m/rad after `steps` ms under
+    /// the constant torque `torque_nm`.
+    fn deflection_rad(torque_nm: f64, steps: usize) -> f64 {
+        let (mut world, fixed, piece) = pinned_piece(|pin| pin);
         let a = BodyPoint {
             body: fixed,
             local: Vector::ZERO,
         };
         let b = BodyPoint {
             body: piece,
-            local: Vector::new(-half, 0.0),
+            local: Vector::new(-HALF_M, 0.0),
         };
         add_spring_pair(&mut world, a, b, 6.0, 0.001, 0.25 * 0.2437 / 3.0);
         for _ in 0..steps {
@@ -558,6 +572,42 @@ mod tests {
             .bodies
             .get(piece)
             .map_or(f64::NAN, |b| b.rotation().angle())
+    }
+
+    #[test]
+    fn rapier_angular_position_motor_has_no_stiffness() {
+        // Guards the finding behind `TorsionModel`: in rapier2d-f64 0.36.1 a force-based 2-D
+        // angular position motor (k = 600 N m/rad) lets a pinned piece under 0.08 N m creep
+        // at a constant rate (a damper) instead of holding 0.08 / 600 rad. If rapier fixes
+        // this, the test fails: revisit the torsion model and the README.
+        let (mut world, _, piece) = pinned_piece(|pin| {
+            pin.motor_position(JointAxis::AngX, 0.0, 600.0, 0.0)
+                .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+        });
+        let mut angle_at = Vec::new();
+        for step in 1..=2000 {
+            if let Some(b) = world.bodies.get_mut(piece) {
+                b.reset_forces(true);
+                let tip = b.position().transform_point(Vector::new(HALF_M, 0.0));
+                b.add_force_at_point(Vector::new(0.0, 1.0), tip, true);
+            }
+            world.step();
+            if step % 1000 == 0 {
+                angle_at.push(
+                    world
+                        .bodies
+                        .get(piece)
+                        .map_or(0.0, |b| b.rotation().angle()),
+                );
+            }
+        }
+        // A spring would hold 1.3e-4 rad; the motor has crept to ~0.067 rad after 1 s and
+        // doubles it by 2 s.
+        assert!(angle_at[0] > 0.03, "{angle_at:?}");
+        assert!(
+            (angle_at[1] / angle_at[0] - 2.0).abs() < 0.1,
+            "{angle_at:?}"
+        );
     }
 
     #[test]

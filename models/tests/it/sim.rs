@@ -471,63 +471,6 @@ fn fig31_one_wave_fastest_three_slowest_within_factor_two() {
 }
 
 #[test]
-fn rapier_angular_position_motor_has_no_stiffness() {
-    // Guards the finding behind `explicit_torsion`: in rapier2d-f64 0.36.1 a force-based 2-D
-    // angular position motor (k = 600 N m/rad) lets a pinned piece under 0.08 N m creep at a
-    // constant rate (a damper) instead of holding 0.08 / 600 rad. If rapier fixes this, the
-    // test fails: revisit the torsion model (sim/build.rs) and the README.
-    use rapier2d_f64::prelude::*;
-    let mut world = PhysicsWorld::new();
-    world.gravity = Vector::ZERO;
-    world.integration_parameters.dt = 1e-3;
-    world.integration_parameters.num_solver_iterations = 8;
-    world.integration_parameters.length_unit = 0.05;
-    let fixed = world.insert_body(RigidBodyBuilder::fixed());
-    let half = 0.04;
-    let piece = world.insert_body(
-        RigidBodyBuilder::dynamic()
-            .translation(Vector::new(half, 0.0))
-            .can_sleep(false),
-    );
-    world.colliders.insert_with_parent(
-        ColliderBuilder::capsule_x(half, 0.003).mass(0.19 / 144.0),
-        piece,
-        &mut world.bodies,
-    );
-    let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-        .local_frame1(Pose::new(Vector::ZERO, 0.0))
-        .local_frame2(Pose::new(Vector::new(-half, 0.0), 0.0))
-        .motor_position(JointAxis::AngX, 0.0, 600.0, 0.0)
-        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
-        .build();
-    world.impulse_joints.insert(fixed, piece, joint, true);
-    let mut angle_at = Vec::new();
-    for step in 1..=2000 {
-        if let Some(b) = world.bodies.get_mut(piece) {
-            b.reset_forces(true);
-            let tip = b.position().transform_point(Vector::new(half, 0.0));
-            b.add_force_at_point(Vector::new(0.0, 1.0), tip, true);
-        }
-        world.step();
-        if step % 1000 == 0 {
-            angle_at.push(
-                world
-                    .bodies
-                    .get(piece)
-                    .map_or(0.0, |b| b.rotation().angle()),
-            );
-        }
-    }
-    // A spring would hold 1.3e-4 rad; the motor has crept to ~0.067 rad after 1 s and
-    // doubles it by 2 s.
-    assert!(angle_at[0] > 0.03, "{angle_at:?}");
-    assert!(
-        (angle_at[1] / angle_at[0] - 2.0).abs() < 0.1,
-        "{angle_at:?}"
-    );
-}
-
-#[test]
 fn every_torsion_model_runs_stable() {
     // Guards the three torsional spring models: the mesh holds together and stays finite at
     // the default step.
