@@ -6,6 +6,7 @@ use std::f64::consts::TAU;
 
 use peristalsis_ingest::TrialMeta;
 use peristalsis_models::analytic::StrainWave;
+use peristalsis_models::controller::noise::SplitMix64;
 use peristalsis_models::{cam, mesh};
 use serde::Serialize;
 
@@ -82,23 +83,20 @@ pub struct SynthTrial {
     pub truth: SynthTruth,
 }
 
-/// SplitMix64 with Box-Muller normals: small, seeded, reproducible across platforms.
+/// SplitMix64 (the controller noise's seed expander) with Box-Muller normals: small,
+/// seeded, reproducible across platforms.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Self(seed ^ 0x9E37_79B9_7F4A_7C15)
+        Self(SplitMix64::new(seed ^ 0x9E37_79B9_7F4A_7C15))
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
