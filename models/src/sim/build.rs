@@ -462,24 +462,24 @@ impl Robot {
         }
     }
 
-    /// Whether foot `i` has an active contact with the ground.
-    pub(crate) fn foot_in_contact(&self, i: usize) -> bool {
+    /// Whether `collider` has an active contact with the ground.
+    fn touches_ground(&self, collider: ColliderHandle) -> bool {
         self.world
             .narrow_phase
-            .contact_pair(self.ground, self.feet[i])
+            .contact_pair(self.ground, collider)
             .is_some_and(|pair| pair.has_any_active_contact())
+    }
+
+    /// Whether foot `i` has an active contact with the ground.
+    pub(crate) fn foot_in_contact(&self, i: usize) -> bool {
+        self.touches_ground(self.feet[i])
     }
 
     /// Number of bar-piece colliders (feet excluded) with an active ground contact.
     pub(crate) fn bar_contact_count(&self) -> usize {
         self.bar_colliders
             .iter()
-            .filter(|&&c| {
-                self.world
-                    .narrow_phase
-                    .contact_pair(self.ground, c)
-                    .is_some_and(|pair| pair.has_any_active_contact())
-            })
+            .filter(|&&c| self.touches_ground(c))
             .count()
     }
 
