@@ -4,7 +4,7 @@
 //! the cam frequency (refined within a narrow window around the estimate from the data) and
 //! one position offset per marker. The model is linear in the offsets, in `Q_strain` and in
 //! `Q_strain * Q_slip`, so these are solved in closed form for every trial of the nonlinear
-//! unknowns (variable projection). The remaining cost in (cam phase, frequency, floor) is
+//! unknowns (variable projection), with `Q_strain >= 0`. The remaining cost in (cam phase, frequency, floor) is
 //! non-smooth because of the clipping plane, so it is minimised derivative-free: a grid scan
 //! of the cam phase (and floor) on a decimated copy of the data, then Nelder-Mead (argmin)
 //! from the best few grid points on a larger decimated copy (a robust multi-start: short
@@ -274,7 +274,10 @@ enum Subset {
     All,
 }
 
-/// Linear solution for fixed nonlinear unknowns.
+/// Linear solution for fixed nonlinear unknowns, with `Q_strain >= 0`: a strain efficiency
+/// below zero would mean the markers move against the strain wave, and such a solution is
+/// the same wave half a cycle off (the cam-phase search used to end there for three-wave
+/// simulations, with a worse fit). On the bound, `q_slip` is undefined (NaN).
 #[derive(Debug, Clone, Copy)]
 struct Linear {
     q_strain: f64,
@@ -422,7 +425,9 @@ impl<'a> Engine<'a> {
                 if c.aa <= tiny {
                     return None;
                 }
-                let q = c.ay / c.aa;
+                // Q_strain >= 0 (see `Linear`): the constrained optimum of a quadratic in one
+                // unknown is its clamped vertex.
+                let q = (c.ay / c.aa).max(0.0);
                 Some(Linear {
                     q_strain: q,
                     q_slip: 0.0,
@@ -435,6 +440,20 @@ impl<'a> Engine<'a> {
                     return None;
                 }
                 let q = (c.ay * c.bb - c.by * c.ab) / det;
+                if q <= 0.0 {
+                    // The unconstrained optimum lies at Q_strain <= 0, so the constrained one
+                    // is on the bound Q_strain = 0: a pure drift `g B`. Its cost is
+                    // continuous across the bound, which steers the search back to cam
+                    // phases where the data follow the strain wave.
+                    if c.bb <= tiny {
+                        return None;
+                    }
+                    return Some(Linear {
+                        q_strain: 0.0,
+                        q_slip: f64::NAN,
+                        rss: (c.yy - c.by * c.by / c.bb).max(0.0),
+                    });
+                }
                 let g = (c.by * c.aa - c.ay * c.ab) / det; // g = -q s
                 let rss = (c.yy - q * c.ay - g * c.by).max(0.0);
                 let q_slip = if q.abs() > tiny { -g / q } else { f64::NAN };
@@ -787,7 +806,12 @@ pub fn fit(
             evaluations,
         ));
     };
-    let status = if status == FitStatus::Converged
+    let status = if variant.fits_strain() && lin.q_strain <= 0.0 {
+        FitStatus::NotConverged(
+            "Q_strain ended on its bound 0: no cam phase makes the markers follow the strain wave"
+                .into(),
+        )
+    } else if status == FitStatus::Converged
         && !(lin.q_strain.is_finite() && lin.q_slip.is_finite())
     {
         FitStatus::NotConverged("non-finite parameters".into())

@@ -5,13 +5,15 @@
 //! [`controller_presets`], the extension point), analyzes the committed robot fixtures
 //! (`<fixtures>/p2-*/trial.csv`) into `<out>/trials/`, compares everything into
 //! `<out>/comparison/` and writes `<out>/reproduce.md`: the thesis figures beside ours, each
-//! with a pass/fail on the ordering issue 5 demands.
+//! with a pass/fail on the ordering issue 5 demands, and the rigid no-slip reference of the
+//! same body ([`rigid_reference`]).
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use peristalsis_models::sim::SimParams;
+use peristalsis_models::fit::{FitOptions, Variant};
 use peristalsis_models::sim::summary::SimSummary;
+use peristalsis_models::sim::{self, SimParams};
 use peristalsis_reports::SourceKind;
 
 use crate::analyze::{self, AnalyzeOptions};
@@ -127,6 +129,51 @@ pub struct ReproduceOutcome {
     pub runs: Vec<CompareRun>,
     /// The checks of `reproduce.md`.
     pub checks: Vec<Check>,
+    /// The rigid no-slip reference, one row per simulated wave count.
+    pub rigid: Vec<RigidRow>,
+}
+
+/// The rigid no-slip body ([`sim::rigid_kinematics`]) with one wave count, measured and
+/// fitted over the window the simulation is analyzed in. NaN where a measure is undefined.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidRow {
+    /// Waves on the body.
+    pub waves: usize,
+    /// Speed of the feet, body lengths/s.
+    pub speed_body_lengths_per_s: f64,
+    /// Fit `both`: Q_strain.
+    pub q_strain: f64,
+    /// Fit `both`: Q_slip.
+    pub q_slip: f64,
+    /// Backward over forward travel of the feet.
+    pub retrograde_ratio: f64,
+    /// Change of one wavelength's length over a cam cycle, relative to the shortest.
+    pub wavelength_change: f64,
+}
+
+/// The rigid reference for `waves` waves over `duration_s`, analyzed from the simulation's
+/// settling time.
+pub fn rigid_reference(waves: usize, duration_s: f64) -> Result<RigidRow, PipelineError> {
+    let params = SimParams {
+        duration_s,
+        ..SimParams::fig31(waves)
+    };
+    let run = sim::rigid_kinematics(&params)
+        .map_err(|e| PipelineError::Usage(format!("rigid kinematics, {waves} waves: {e}")))?;
+    let from_s = simulate::default_settle_s(&params);
+    let both = run
+        .fit(from_s, Variant::Both, &FitOptions::default())
+        .ok()
+        .filter(|f| f.converged());
+    let (lo, hi) = sim::wavelength_length_range_m(&params);
+    Ok(RigidRow {
+        waves,
+        speed_body_lengths_per_s: run.speed_body_lengths_per_s(from_s).unwrap_or(f64::NAN),
+        q_strain: both.as_ref().map_or(f64::NAN, |f| f.params.q_strain),
+        q_slip: both.as_ref().map_or(f64::NAN, |f| f.params.q_slip),
+        retrograde_ratio: run.retrograde_ratio(from_s).unwrap_or(f64::NAN),
+        wavelength_change: (hi - lo) / lo,
+    })
 }
 
 /// Id of the Fig. 31 simulation with `waves` waves.
@@ -222,15 +269,22 @@ pub fn reproduce(
         },
     )?;
     let checks = checks(&simulations, &runs);
-    output::write_atomic(
-        &out.join("reproduce.md"),
-        reproduce_markdown(options, &runs, &checks).as_bytes(),
-    )?;
-    Ok(ReproduceOutcome {
+    let rigid = options
+        .waves
+        .iter()
+        .map(|&w| rigid_reference(w, options.duration_s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let outcome = ReproduceOutcome {
         simulations,
         runs,
         checks,
-    })
+        rigid,
+    };
+    output::write_atomic(
+        &out.join("reproduce.md"),
+        reproduce_markdown(options, &outcome).as_bytes(),
+    )?;
+    Ok(outcome)
 }
 
 fn fmt(v: f64, d: usize) -> String {
@@ -367,11 +421,8 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
 }
 
 /// `reproduce.md`.
-pub fn reproduce_markdown(
-    options: &ReproduceOptions,
-    runs: &[CompareRun],
-    checks: &[Check],
-) -> String {
+pub fn reproduce_markdown(options: &ReproduceOptions, outcome: &ReproduceOutcome) -> String {
+    let (runs, checks) = (&outcome.runs, &outcome.checks);
     let mut out = String::from("# Reproduction of the thesis comparisons\n\n");
     out.push_str(&format!(
         "Simulations: {} waves, 12 segments, {} s each (analyzed after the ramp plus two cam cycles). \
@@ -407,8 +458,36 @@ Runs compared: {} ({} trials, {} simulations, {} controller runs); table in `com
             }
         ));
     }
+    if !outcome.rigid.is_empty() {
+        out.push_str(RIGID_INTRO);
+        out.push_str(
+            "| waves | speed (body lengths/s) | Q_strain | Q_slip | Q_slip/Q_strain | retrograde | wavelength length change |\n|---|---|---|---|---|---|---|\n",
+        );
+        for r in &outcome.rigid {
+            out.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} % |\n",
+                r.waves,
+                fmt(r.speed_body_lengths_per_s, 3),
+                fmt(r.q_strain, 3),
+                fmt(r.q_slip, 3),
+                fmt(r.q_slip / r.q_strain, 2),
+                fmt(r.retrograde_ratio, 2),
+                fmt(100.0 * r.wavelength_change, 1),
+            ));
+        }
+    }
     out
 }
+
+/// Heading and reading of the rigid reference table in `reproduce.md`.
+const RIGID_INTRO: &str = "\n## Rigid no-slip reference\n\n\
+The same twelve segments as rigid eq. 6-4 rhombi at exactly the eq. 7-1 hoop, standing on \
+their tallest feet, without mass, softness or friction (`models::sim::rigid_kinematics`), \
+fitted like the simulations. The segments alone order the speeds as Fig. 31, and the fit \
+reads their discrete steps as slip that grows with the number of waves: with four segments \
+per wave, feet one wavelength apart stand together while that wavelength changes length, so \
+they must slip. The thesis's reverse slip ordering (2 against 0.92) is not in these \
+kinematics.\n\n";
 
 /// `peristalsis reproduce`.
 pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
@@ -420,10 +499,7 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
     };
     let controller = controller_presets();
     let outcome = reproduce(&args.out, &options, controller.as_deref())?;
-    print!(
-        "{}",
-        reproduce_markdown(&options, &outcome.runs, &outcome.checks)
-    );
+    print!("{}", reproduce_markdown(&options, &outcome));
     println!("\nresults: {}", args.out.display());
     Ok(())
 }

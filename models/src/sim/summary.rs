@@ -34,6 +34,37 @@ pub struct SimSummary {
     pub retrograde_in_contact_ratio: f64,
 }
 
+/// Forward and backward travel of the feet between two samples, summed over feet and steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct FootTravel {
+    pub forward_m: f64,
+    pub backward_m: f64,
+    /// Backward travel while the foot touches the ground.
+    pub backward_in_contact_m: f64,
+}
+
+impl FootTravel {
+    /// Travel of `foot_x_m[foot][sample]` from sample `i0` to `i1`, with `contact` per foot
+    /// and sample.
+    pub(super) fn over(foot_x_m: &[Vec<f64>], contact: &[Vec<bool>], i0: usize, i1: usize) -> Self {
+        let mut travel = Self::default();
+        for (x, contact) in foot_x_m.iter().zip(contact) {
+            for k in i0 + 1..=i1 {
+                let dx = x[k] - x[k - 1];
+                if dx >= 0.0 {
+                    travel.forward_m += dx;
+                } else {
+                    travel.backward_m -= dx;
+                    if contact[k] {
+                        travel.backward_in_contact_m -= dx;
+                    }
+                }
+            }
+        }
+        travel
+    }
+}
+
 impl SimRun {
     /// Strain of segment `segment` per sample: `(length - e) / e` with `e` the undeformed
     /// segment length of eq. 6-6 (eq. 6-5), the analytical model's, also when
@@ -80,20 +111,7 @@ impl SimRun {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| {
                 (lo.min(l), hi.max(l))
             });
-        let (mut forward, mut backward, mut backward_contact) = (0.0, 0.0, 0.0);
-        for (x, contact) in self.foot_x_m.iter().zip(&self.foot_contact) {
-            for k in i0 + 1..=i1 {
-                let dx = x[k] - x[k - 1];
-                if dx >= 0.0 {
-                    forward += dx;
-                } else {
-                    backward -= dx;
-                    if contact[k] {
-                        backward_contact -= dx;
-                    }
-                }
-            }
-        }
+        let travel = FootTravel::over(&self.foot_x_m, &self.foot_contact, i0, i1);
         let contacts: usize = self
             .foot_contact
             .iter()
@@ -110,8 +128,8 @@ impl SimRun {
             contact_fraction: contacts as f64 / (n * self.foot_contact.len() as f64),
             min_segment_length_m,
             max_segment_length_m,
-            retrograde_ratio: backward / forward,
-            retrograde_in_contact_ratio: backward_contact / forward,
+            retrograde_ratio: travel.backward_m / travel.forward_m,
+            retrograde_in_contact_ratio: travel.backward_in_contact_m / travel.forward_m,
         })
     }
 

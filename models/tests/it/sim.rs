@@ -468,6 +468,26 @@ fn fig31_one_wave_fastest_three_slowest_within_factor_two() {
         q[2].0,
         q[0].0
     );
+    // The clipped fit of the three-wave run used to end half a cycle off, with Q_strain
+    // -1.48 and Q_slip 4.20 (a strain wave running backwards); Q_strain >= 0 keeps it on
+    // the wave the cam drives.
+    let clipped = fit_run(&runs[2], Variant::BothClip);
+    println!(
+        "3 waves fit `both_clip`: Q_strain {:.3}, Q_slip {:.3}, floor {:?}, rmse {:.4} m, {:?}",
+        clipped.params.q_strain,
+        clipped.params.q_slip,
+        clipped.params.eps_floor,
+        clipped.rmse_position_m,
+        clipped.status
+    );
+    assert!(clipped.converged(), "{:?}", clipped.status);
+    assert!(
+        clipped.params.q_strain > 0.0,
+        "Q_strain {}",
+        clipped.params.q_strain
+    );
+    let phase_error = signal::wrap_angle(clipped.params.cam_phase_rad);
+    assert!(phase_error.abs() < 0.5, "cam phase {phase_error} rad off");
 }
 
 #[test]
@@ -495,4 +515,72 @@ fn every_torsion_model_runs_stable() {
             "{torsion_model:?}"
         );
     }
+}
+
+#[test]
+fn wavelength_of_the_rigid_body_changes_length_by_hand() {
+    // Guards `wavelength_length_range_m` (eq. 6-4 of eq. 7-1) with three waves, four segments
+    // per wave: rhombus diagonal 2f = 0.48 / cos(10 deg) = 0.487399 m; hoop
+    // h = 0.5 - 2 sqrt(a^2 + b^2 - 2ab cos theta), length sqrt((2f)^2 - h^2). Phases 0, 90,
+    // 180, 270 deg: 0.084637 + 2 * 0.393651 + 0.444475 = 1.316414 m (shortest); phases 45,
+    // 135, 225, 315 deg: 2 * (0.300531 + 0.433531) = 1.468124 m (longest): 11 % change.
+    let (lo, hi) = sim::wavelength_length_range_m(&SimParams::fig31(3));
+    assert!((lo - 1.316414).abs() < 2e-5, "{lo}");
+    assert!((hi - 1.468124).abs() < 1e-4, "{hi}");
+    // Twelve segments per wave nearly keep their length (1 %).
+    let (lo1, hi1) = sim::wavelength_length_range_m(&SimParams::fig31(1));
+    assert!(
+        (hi1 - lo1) / lo1 < 0.011 && (hi1 - lo1) / lo1 > 0.009,
+        "{lo1} {hi1}"
+    );
+}
+
+#[test]
+fn rigid_kinematics_give_fig31_ordering_and_more_fitted_slip_with_more_waves() {
+    // Guards the rigid no-slip reference of ch. 10.1: twelve rigid segments alone, standing on
+    // their tallest feet, order the speeds as Fig. 31 (within a factor 2 of each figure), and
+    // the eq. 3-10 fit reads the discrete steps as slip that grows with the number of waves
+    // (Q_slip/Q_strain 0.98 / 1.89 / 2.86): the thesis's reverse slip ordering cannot come
+    // from the kinematics of eq. 6-4 and eq. 7-1.
+    let thesis = [0.17, 0.12, 0.078];
+    let mut speeds = Vec::new();
+    let mut ratios = Vec::new();
+    for waves in 1..=3 {
+        let p = SimParams {
+            duration_s: 9.0,
+            ..SimParams::fig31(waves)
+        };
+        let run = sim::rigid_kinematics(&p).expect("kinematics");
+        let from = settle_s(&p);
+        // A foot that stands in two consecutive samples does not move (one anchor at a time
+        // with one wave; with three, the three anchors slip symmetrically).
+        if waves == 1 {
+            for (x, stand) in run.foot_x_m.iter().zip(&run.anchored) {
+                for k in 1..x.len() {
+                    if stand[k] && stand[k - 1] {
+                        assert!((x[k] - x[k - 1]).abs() < 1e-12);
+                    }
+                }
+            }
+        }
+        let speed = run.speed_body_lengths_per_s(from).expect("window");
+        let both = run
+            .fit(from, Variant::Both, &FitOptions::default())
+            .expect("fit");
+        assert!(both.converged(), "{:?}", both.status);
+        let ratio = both.params.q_slip / both.params.q_strain;
+        println!(
+            "rigid, {waves} wave(s): {speed:.3} BL/s (thesis {}), Q_strain {:.3}, Q_slip {:.3}, ratio {ratio:.2}, retrograde {:.2}",
+            thesis[waves - 1],
+            both.params.q_strain,
+            both.params.q_slip,
+            run.retrograde_ratio(from).expect("window")
+        );
+        assert!(speed > thesis[waves - 1] / 2.0 && speed < thesis[waves - 1] * 2.0);
+        speeds.push(speed);
+        ratios.push(ratio);
+    }
+    assert!(speeds[0] > speeds[1] && speeds[1] > speeds[2], "{speeds:?}");
+    assert!(ratios[0] < ratios[1] && ratios[1] < ratios[2], "{ratios:?}");
+    assert!(ratios[0] < 1.2 && ratios[2] > 2.0, "{ratios:?}");
 }

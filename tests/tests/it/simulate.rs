@@ -412,7 +412,10 @@ fn reproduce_runs_end_to_end_short() {
     ] {
         assert!(md.contains(thesis), "{thesis} missing:\n{md}");
     }
-    let rows: Vec<&str> = md
+    let (checks, rigid) = md
+        .split_once("## Rigid no-slip reference")
+        .expect("rigid reference section");
+    let rows: Vec<&str> = checks
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| figure"))
         .collect();
@@ -434,4 +437,22 @@ fn reproduce_runs_end_to_end_short() {
         rows[2]
     );
     assert!(rows[4].ends_with("| pass |"), "peak strain: {}", rows[4]);
+    // The rigid reference: one row per wave count, its speeds in Fig. 31's order.
+    let rigid_speeds: Vec<f64> = rigid
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| waves"))
+        .map(|l| {
+            l.split('|')
+                .nth(2)
+                .expect("speed")
+                .trim()
+                .parse()
+                .expect("number")
+        })
+        .collect();
+    assert_eq!(rigid_speeds.len(), 3, "{rigid}");
+    assert!(
+        rigid_speeds[0] > rigid_speeds[1] && rigid_speeds[1] > rigid_speeds[2],
+        "{rigid}"
+    );
 }
