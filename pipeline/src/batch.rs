@@ -18,6 +18,7 @@ use std::sync::Mutex;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use peristalsis_ingest::TrialMeta;
 use peristalsis_ingest::winanalyze::read_winanalyze_file;
+pub use peristalsis_reports::SummaryRow;
 use polars::prelude::*;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -166,95 +167,61 @@ fn walk(
     Ok(())
 }
 
-/// One row of the batch summary.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SummaryRow {
-    /// Trial key (output folder).
-    pub id: String,
-    /// Export path.
-    pub source: String,
-    /// `ok` or `failed`.
-    pub status: String,
-    /// Error of a failed trial.
-    pub error: Option<String>,
-    /// Frames.
-    pub frames: Option<u64>,
-    /// Duration, s.
-    pub duration_s: Option<f64>,
-    /// Mean speed, m/s.
-    pub speed_mps: Option<f64>,
-    /// Speed, body lengths per minute.
-    pub body_lengths_per_min: Option<f64>,
-    /// Efficiency (eq. 2-2).
-    pub efficiency: Option<f64>,
-    /// Per variant: `q_strain`, `q_strain_se`, `q_slip`, `q_slip_se`, `eps_floor`,
-    /// `eps_floor_se`, `rmse_position_m`, `rmse_velocity_mps` (null when not converged).
-    pub fits: BTreeMap<String, BTreeMap<String, Option<f64>>>,
-    /// Warnings joined by `; `.
-    pub warnings: String,
+/// The summary row of a trial that failed with `error`.
+fn failed_row(input: &TrialInput, error: String) -> SummaryRow {
+    SummaryRow {
+        id: input.key.clone(),
+        source: input.export.display().to_string(),
+        status: "failed".into(),
+        error: Some(error),
+        ..SummaryRow::default()
+    }
 }
 
-impl SummaryRow {
-    fn failed(input: &TrialInput, error: String) -> Self {
-        Self {
-            id: input.key.clone(),
-            source: input.export.display().to_string(),
-            status: "failed".into(),
-            error: Some(error),
-            frames: None,
-            duration_s: None,
-            speed_mps: None,
-            body_lengths_per_min: None,
-            efficiency: None,
-            fits: BTreeMap::new(),
-            warnings: String::new(),
+/// The summary row of an analyzed trial.
+fn analysis_row(id: &str, a: &Analysis) -> SummaryRow {
+    let json = a.fit_json();
+    let mut fits = BTreeMap::new();
+    if let Some(variants) = json["variants"].as_object() {
+        for (name, v) in variants {
+            let get = |k: &str, f: &str| {
+                v.get(k)
+                    .and_then(|x| x.get(f))
+                    .and_then(serde_json::Value::as_f64)
+            };
+            let mut cols = BTreeMap::new();
+            for k in ["q_strain", "q_slip", "eps_floor"] {
+                cols.insert(k.to_string(), get(k, "value"));
+                cols.insert(format!("{k}_se"), get(k, "std_error"));
+            }
+            cols.insert(
+                "rmse_position_m".into(),
+                v.get("rmse_position_m").and_then(serde_json::Value::as_f64),
+            );
+            cols.insert(
+                "rmse_velocity_mps".into(),
+                v.get("rmse_velocity_mps")
+                    .and_then(serde_json::Value::as_f64),
+            );
+            fits.insert(name.clone(), cols);
         }
     }
-
-    fn from_analysis(id: &str, a: &Analysis) -> Self {
-        let json = a.fit_json();
-        let mut fits = BTreeMap::new();
-        if let Some(variants) = json["variants"].as_object() {
-            for (name, v) in variants {
-                let get = |k: &str, f: &str| {
-                    v.get(k)
-                        .and_then(|x| x.get(f))
-                        .and_then(serde_json::Value::as_f64)
-                };
-                let mut cols = BTreeMap::new();
-                for k in ["q_strain", "q_slip", "eps_floor"] {
-                    cols.insert(k.to_string(), get(k, "value"));
-                    cols.insert(format!("{k}_se"), get(k, "std_error"));
-                }
-                cols.insert(
-                    "rmse_position_m".into(),
-                    v.get("rmse_position_m").and_then(serde_json::Value::as_f64),
-                );
-                cols.insert(
-                    "rmse_velocity_mps".into(),
-                    v.get("rmse_velocity_mps")
-                        .and_then(serde_json::Value::as_f64),
-                );
-                fits.insert(name.clone(), cols);
-            }
-        }
-        let d = &a.derived;
-        let fin = |v: f64| v.is_finite().then_some(v);
-        Self {
-            id: id.to_string(),
-            source: a.trial.source.display().to_string(),
-            status: "ok".into(),
-            error: None,
-            frames: Some(d.n_frames() as u64),
-            duration_s: fin(
-                d.time_s.last().copied().unwrap_or(0.0) - d.time_s.first().copied().unwrap_or(0.0)
-            ),
-            speed_mps: fin(d.speed.mean_speed_mps),
-            body_lengths_per_min: fin(d.speed.body_lengths_per_min),
-            efficiency: fin(d.speed.efficiency),
-            fits,
-            warnings: a.warnings().join("; "),
-        }
+    let d = &a.derived;
+    let fin = |v: f64| v.is_finite().then_some(v);
+    SummaryRow {
+        id: id.to_string(),
+        source: a.trial.source.display().to_string(),
+        status: "ok".into(),
+        error: None,
+        frames: Some(d.n_frames() as u64),
+        duration_s: fin(
+            d.time_s.last().copied().unwrap_or(0.0) - d.time_s.first().copied().unwrap_or(0.0)
+        ),
+        speed_mps: fin(d.speed.mean_speed_mps),
+        body_lengths_per_min: fin(d.speed.body_lengths_per_min),
+        efficiency: fin(d.speed.efficiency),
+        fits,
+        warnings: a.warnings().join("; "),
     }
 }
 
@@ -416,7 +383,7 @@ fn analyze_one(
         claimed.insert(id.clone(), input.key.clone());
     }
     let analysis = analyze::analyze_loaded(trial, options)?;
-    let row = SummaryRow::from_analysis(&id, &analysis);
+    let row = analysis_row(&id, &analysis);
     let entry = ManifestEntry {
         hash: hash.to_string(),
         row: row.clone(),
@@ -546,7 +513,7 @@ pub fn run_batch(
                             Err(message) => {
                                 failed_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                                 tracing::warn!(trial = %input.key, "{message}");
-                                SummaryRow::failed(input, message)
+                                failed_row(input, message)
                             }
                         };
                         if let (Ok(h), Ok(mut m)) = (&hash, manifest.lock()) {

@@ -61,19 +61,9 @@ pub fn batch_html(title: &str, rows: &[SummaryRow], out: &Path) -> Result<String
     let rows = rows
         .iter()
         .map(|r| BatchRow {
-            id: r.id.clone(),
-            source: r.source.clone(),
-            status: r.status.clone(),
-            error: r.error.clone(),
-            frames: r.frames,
-            duration_s: r.duration_s,
-            speed_mps: r.speed_mps,
-            body_lengths_per_min: r.body_lengths_per_min,
-            efficiency: r.efficiency,
-            fits: r.fits.clone(),
-            warnings: r.warnings.clone(),
             report_href: (r.status == "ok" && out.join(&r.id).join(REPORT_FILE).is_file())
                 .then(|| format!("{}/{REPORT_FILE}", r.id)),
+            summary: r.clone(),
         })
         .collect();
     peristalsis_reports::batch_html(&BatchReport {

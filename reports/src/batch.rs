@@ -4,16 +4,17 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::ReportError;
 use crate::format::{num, relative_href};
 use crate::page::{self, Cell, Table};
 use crate::plot::{self, Figure};
 
-/// One trial of a batch; the fields of the pipeline's `batch::SummaryRow` plus the link.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct BatchRow {
+/// One trial's line of a batch summary, as `peristalsis batch` writes it (`summary.csv`,
+/// `summary.parquet`, `summary.md`, `manifest.json`) and its report shows it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SummaryRow {
     /// Trial key (output folder).
     pub id: String,
     /// Export path.
@@ -33,21 +34,21 @@ pub struct BatchRow {
     /// Efficiency (eq. 2-2).
     pub efficiency: Option<f64>,
     /// Per variant: `q_strain`, `q_strain_se`, `q_slip`, `q_slip_se`, `eps_floor`,
-    /// `eps_floor_se`, `rmse_position_m`, `rmse_velocity_mps` (None when not converged).
+    /// `eps_floor_se`, `rmse_position_m`, `rmse_velocity_mps` (None, null in JSON, when not
+    /// converged).
     pub fits: BTreeMap<String, BTreeMap<String, Option<f64>>>,
     /// Warnings joined by `; `.
     pub warnings: String,
-    /// The trial's report relative to the batch report (`<id>/report.html`); only
-    /// relative paths become links.
-    pub report_href: Option<String>,
 }
 
-impl BatchRow {
-    fn failed(&self) -> bool {
+impl SummaryRow {
+    /// Whether the trial failed.
+    pub fn is_failed(&self) -> bool {
         self.status != "ok" || self.error.is_some()
     }
 
-    fn fit(&self, variant: &str, field: &str) -> Option<f64> {
+    /// A finite fitted value `field` of `variant`.
+    pub fn fit(&self, variant: &str, field: &str) -> Option<f64> {
         self.fits
             .get(variant)
             .and_then(|m| m.get(field))
@@ -55,6 +56,16 @@ impl BatchRow {
             .flatten()
             .filter(|v| v.is_finite())
     }
+}
+
+/// One trial of the batch report: its summary and the link to its own report.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BatchRow {
+    /// The summary line.
+    pub summary: SummaryRow,
+    /// The trial's report relative to the batch report (`<id>/report.html`); only
+    /// relative paths become links.
+    pub report_href: Option<String>,
 }
 
 /// Everything the batch report shows.
@@ -86,15 +97,15 @@ type Column<'a> = (String, Box<dyn Fn(&BatchRow) -> Option<f64> + 'a>, usize);
 /// The batch report as a self-contained HTML page.
 pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
     let mut rows: Vec<&BatchRow> = report.rows.iter().collect();
-    rows.sort_by(|a, b| a.id.cmp(&b.id));
+    rows.sort_by(|a, b| a.summary.id.cmp(&b.summary.id));
     let mut variants: Vec<String> = VARIANT_ORDER
         .iter()
-        .filter(|v| rows.iter().any(|r| r.fits.contains_key(**v)))
+        .filter(|v| rows.iter().any(|r| r.summary.fits.contains_key(**v)))
         .map(|v| (*v).to_string())
         .collect();
     let mut others: Vec<String> = rows
         .iter()
-        .flat_map(|r| r.fits.keys())
+        .flat_map(|r| r.summary.fits.keys())
         .filter(|k| !VARIANT_ORDER.contains(&k.as_str()))
         .cloned()
         .collect();
@@ -105,27 +116,27 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
     let mut columns: Vec<Column<'_>> = vec![
         (
             "frames".into(),
-            Box::new(|r: &BatchRow| r.frames.map(|f| f as f64)),
+            Box::new(|r: &BatchRow| r.summary.frames.map(|f| f as f64)),
             0,
         ),
         (
             "duration (s)".into(),
-            Box::new(|r: &BatchRow| r.duration_s),
+            Box::new(|r: &BatchRow| r.summary.duration_s),
             2,
         ),
         (
             "speed (m/min)".into(),
-            Box::new(|r: &BatchRow| r.speed_mps.map(|v| v * 60.0)),
+            Box::new(|r: &BatchRow| r.summary.speed_mps.map(|v| v * 60.0)),
             3,
         ),
         (
             "speed (body lengths/min)".into(),
-            Box::new(|r: &BatchRow| r.body_lengths_per_min),
+            Box::new(|r: &BatchRow| r.summary.body_lengths_per_min),
             2,
         ),
         (
             "efficiency".into(),
-            Box::new(|r: &BatchRow| r.efficiency),
+            Box::new(|r: &BatchRow| r.summary.efficiency),
             3,
         ),
     ];
@@ -136,11 +147,11 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
             ("eps_floor", "eps_floor", 1.0, 4),
             ("rmse_position_m", "RMSE x (mm)", 1e3, 3),
         ] {
-            if rows.iter().any(|r| r.fit(v, field).is_some()) {
+            if rows.iter().any(|r| r.summary.fit(v, field).is_some()) {
                 let v = v.clone();
                 columns.push((
                     format!("{header} ({v})"),
-                    Box::new(move |r: &BatchRow| r.fit(&v, field).map(|x| x * scale)),
+                    Box::new(move |r: &BatchRow| r.summary.fit(&v, field).map(|x| x * scale)),
                     digits,
                 ));
             }
@@ -154,16 +165,20 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
         let mut cells = vec![
             Cell {
                 href: r.report_href.as_deref().and_then(relative_href),
-                ..Cell::text(r.id.clone())
+                ..Cell::text(r.summary.id.clone())
             },
-            Cell::text(if r.failed() { "failed" } else { "ok" }),
+            Cell::text(if r.summary.is_failed() {
+                "failed"
+            } else {
+                "ok"
+            }),
         ];
         cells.extend(
             columns
                 .iter()
                 .map(|(_, f, d)| Cell::num(f(r).map_or("-".into(), |v| num(v, *d)))),
         );
-        cells.push(Cell::text(r.warnings.clone()));
+        cells.push(Cell::text(r.summary.warnings.clone()));
         trials.rows.push(cells);
     }
     if !rows.is_empty() {
@@ -183,14 +198,15 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
         }
     }
     let mut failures = Table::new("failures", &["trial", "source", "error"], "No failures.");
-    for r in rows.iter().filter(|r| r.failed()) {
+    for r in rows.iter().filter(|r| r.summary.is_failed()) {
         failures.rows.push(vec![
-            Cell::text(r.id.clone()),
-            Cell::text(r.source.clone()),
+            Cell::text(r.summary.id.clone()),
+            Cell::text(r.summary.source.clone()),
             Cell::text(
-                r.error
+                r.summary
+                    .error
                     .clone()
-                    .unwrap_or_else(|| format!("status `{}`", r.status)),
+                    .unwrap_or_else(|| format!("status `{}`", r.summary.status)),
             ),
         ]);
     }
@@ -201,7 +217,7 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
                 (
                     v.clone(),
                     rows.iter()
-                        .filter_map(|r| r.fit(v, field))
+                        .filter_map(|r| r.summary.fit(v, field))
                         .collect::<Vec<_>>(),
                 )
             })
@@ -222,7 +238,7 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
     )?;
     let speeds: Vec<f64> = rows
         .iter()
-        .filter_map(|r| r.speed_mps)
+        .filter_map(|r| r.summary.speed_mps)
         .map(|v| v * 60.0)
         .collect();
     let speed = plot::histogram(
@@ -231,7 +247,7 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
         "mean speed (m/min)",
         &speeds,
     )?;
-    let n_failed = rows.iter().filter(|r| r.failed()).count();
+    let n_failed = rows.iter().filter(|r| r.summary.is_failed()).count();
     let page = BatchPage {
         title: if report.title.is_empty() {
             "Batch".into()

@@ -18,7 +18,7 @@ pub mod plot;
 mod simulation;
 mod trial;
 
-pub use batch::{BatchReport, BatchRow, batch_html};
+pub use batch::{BatchReport, BatchRow, SummaryRow, batch_html};
 pub use comparison::{ComparisonReport, ComparisonRun, SourceKind, comparison_html};
 pub use controller::{
     ControllerReport, ControllerRun, ControllerSweep, WaveMeasures, controller_html,

@@ -6,8 +6,8 @@ use std::f64::consts::TAU;
 
 use peristalsis_reports::{
     BatchReport, BatchRow, ComparisonReport, ComparisonRun, ControllerReport, ControllerRun,
-    ControllerSweep, Estimate, FitRow, FittedCurve, SimulationReport, SourceKind, TrialReport,
-    TrialSummary, WaveMeasures,
+    ControllerSweep, Estimate, FitRow, FittedCurve, SimulationReport, SourceKind, SummaryRow,
+    TrialReport, TrialSummary, WaveMeasures,
 };
 
 pub fn fit_row(variant: &str, q_strain: f64, q_slip: f64) -> FitRow {
@@ -154,28 +154,33 @@ pub fn batch_row(id: &str, q_strain: f64, q_slip: f64, speed_mps: f64) -> BatchR
         fits.insert(v.to_string(), m);
     }
     BatchRow {
-        id: id.into(),
-        source: format!("archive/{id}.csv"),
-        status: "ok".into(),
-        error: None,
-        frames: Some(1200),
-        duration_s: Some(12.0),
-        speed_mps: Some(speed_mps),
-        body_lengths_per_min: Some(speed_mps * 60.0 / 0.3),
-        efficiency: Some(0.7),
-        fits,
-        warnings: String::new(),
+        summary: SummaryRow {
+            id: id.into(),
+            source: format!("archive/{id}.csv"),
+            status: "ok".into(),
+            error: None,
+            frames: Some(1200),
+            duration_s: Some(12.0),
+            speed_mps: Some(speed_mps),
+            body_lengths_per_min: Some(speed_mps * 60.0 / 0.3),
+            efficiency: Some(0.7),
+            fits,
+            warnings: String::new(),
+        },
         report_href: Some(format!("{id}/report.html")),
     }
 }
 
 pub fn failed_row(id: &str, error: &str) -> BatchRow {
     BatchRow {
-        id: id.into(),
-        source: format!("archive/{id}.csv"),
-        status: "failed".into(),
-        error: Some(error.into()),
-        ..BatchRow::default()
+        summary: SummaryRow {
+            id: id.into(),
+            source: format!("archive/{id}.csv"),
+            status: "failed".into(),
+            error: Some(error.into()),
+            ..SummaryRow::default()
+        },
+        report_href: None,
     }
 }
 

@@ -33,7 +33,7 @@ fn batch_text_is_escaped() {
     let mut b = common::batch();
     b.rows.push(common::failed_row(EVIL, EVIL));
     let mut row = common::batch_row("run-09", 0.5, 0.3, 0.06);
-    row.warnings = EVIL.into();
+    row.summary.warnings = EVIL.into();
     row.report_href = Some("javascript:alert(1)".into());
     b.rows.push(row);
     let html = batch_html(&b).expect("render");
