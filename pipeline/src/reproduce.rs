@@ -6,14 +6,14 @@
 //! (`<fixtures>/p2-*/trial.csv`) into `<out>/trials/`, compares everything into
 //! `<out>/comparison/` and writes `<out>/reproduce.md`: the thesis figures beside ours, each
 //! with a pass/fail on the ordering issue 5 demands, and the rigid no-slip reference of the
-//! same body ([`rigid_reference`]).
+//! same body ([`rigid_row`]).
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use peristalsis_models::fit::{FitOptions, Variant};
+use peristalsis_models::sim::SimParams;
 use peristalsis_models::sim::summary::SimSummary;
-use peristalsis_models::sim::{self, SimParams};
 use peristalsis_reports::SourceKind;
 
 use crate::analyze::{self, AnalyzeOptions};
@@ -133,7 +133,7 @@ pub struct ReproduceOutcome {
     pub rigid: Vec<RigidRow>,
 }
 
-/// The rigid no-slip body ([`sim::rigid_kinematics`]) with one wave count, measured and
+/// The rigid no-slip body (`models::sim::rigid_kinematics`) with one wave count, measured and
 /// fitted over the window the simulation is analyzed in. NaN where a measure is undefined.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigidRow {
@@ -152,27 +152,25 @@ pub struct RigidRow {
 }
 
 /// The rigid reference for `waves` waves over `duration_s`, analyzed from the simulation's
-/// settling time.
-pub fn rigid_reference(waves: usize, duration_s: f64) -> Result<RigidRow, PipelineError> {
+/// settling time, with the fit `both`.
+pub fn rigid_row(waves: usize, duration_s: f64) -> Result<RigidRow, PipelineError> {
     let params = SimParams {
         duration_s,
         ..SimParams::fig31(waves)
     };
-    let run = sim::rigid_kinematics(&params)
-        .map_err(|e| PipelineError::Usage(format!("rigid kinematics, {waves} waves: {e}")))?;
     let from_s = simulate::default_settle_s(&params);
+    let (reference, run) = simulate::rigid_reference(&params, from_s)?;
     let both = run
         .fit(from_s, Variant::Both, &FitOptions::default())
         .ok()
         .filter(|f| f.converged());
-    let (lo, hi) = sim::wavelength_length_range_m(&params);
     Ok(RigidRow {
         waves,
-        speed_body_lengths_per_s: run.speed_body_lengths_per_s(from_s).unwrap_or(f64::NAN),
+        speed_body_lengths_per_s: reference.speed_body_lengths_per_s,
         q_strain: both.as_ref().map_or(f64::NAN, |f| f.params.q_strain),
         q_slip: both.as_ref().map_or(f64::NAN, |f| f.params.q_slip),
-        retrograde_ratio: run.retrograde_ratio(from_s).unwrap_or(f64::NAN),
-        wavelength_change: (hi - lo) / lo,
+        retrograde_ratio: reference.retrograde_ratio,
+        wavelength_change: reference.wavelength_length_change,
     })
 }
 
@@ -272,7 +270,7 @@ pub fn reproduce(
     let rigid = options
         .waves
         .iter()
-        .map(|&w| rigid_reference(w, options.duration_s))
+        .map(|&w| rigid_row(w, options.duration_s))
         .collect::<Result<Vec<_>, _>>()?;
     let outcome = ReproduceOutcome {
         simulations,

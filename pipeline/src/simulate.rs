@@ -83,8 +83,39 @@ pub struct SimulationOutcome {
     pub settle_s: f64,
     /// The analysis of the feet.
     pub analysis: Analysis,
+    /// The rigid no-slip body with the same parameters, over the same window.
+    pub rigid: RigidReference,
     /// The result folder.
     pub dir: PathBuf,
+}
+
+/// The rigid no-slip reference of a simulation ([`sim::rigid_kinematics`]): the same
+/// segments as rigid eq. 6-4 rhombi at exactly the eq. 7-1 hoop, standing on their tallest
+/// feet. NaN where a measure is undefined (a window shorter than a cam cycle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidReference {
+    /// Speed of the feet over whole cam cycles from the window's start, body lengths/s.
+    pub speed_body_lengths_per_s: f64,
+    /// Backward over forward travel of the feet.
+    pub retrograde_ratio: f64,
+    /// Change of one wavelength's length over a cam cycle, relative to the shortest: where
+    /// it is not 0, feet one wavelength apart cannot all stand still.
+    pub wavelength_length_change: f64,
+}
+
+/// The rigid reference of `params` from `from_s` on, and its run (for fits).
+pub fn rigid_reference(
+    params: &SimParams,
+    from_s: f64,
+) -> Result<(RigidReference, sim::KinematicRun), PipelineError> {
+    let run = sim::rigid_kinematics(params).map_err(sim_usage)?;
+    let (lo, hi) = sim::wavelength_length_range_m(params);
+    let reference = RigidReference {
+        speed_body_lengths_per_s: run.speed_body_lengths_per_s(from_s).unwrap_or(f64::NAN),
+        retrograde_ratio: run.retrograde_ratio(from_s).unwrap_or(f64::NAN),
+        wavelength_length_change: (hi - lo) / lo,
+    };
+    Ok((reference, run))
 }
 
 /// Reads `--config` (if any) and applies the flags over it.
@@ -206,10 +237,21 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
 }
 
 /// `run.json` of a simulation: `{"kind": "simulation", "id", "parameters", "summary",
-/// "analysis_from_s"}`.
-pub fn run_json(id: &str, params: &SimParams, summary: Option<&SimSummary>, from_s: f64) -> Value {
+/// "rigid_reference", "analysis_from_s"}`.
+pub fn run_json(
+    id: &str,
+    params: &SimParams,
+    summary: Option<&SimSummary>,
+    rigid: &RigidReference,
+    from_s: f64,
+) -> Value {
     let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
     json!({
+        "rigid_reference": {
+            "speed_body_lengths_per_s": num(rigid.speed_body_lengths_per_s),
+            "retrograde_ratio": num(rigid.retrograde_ratio),
+            "wavelength_length_change": num(rigid.wavelength_length_change),
+        },
         "kind": "simulation",
         "id": id,
         "parameters": serde_json::to_value(params).unwrap_or(Value::Null),
@@ -483,6 +525,7 @@ pub fn run_simulation(
         )));
     }
     let summary = run.summary(settle_s);
+    let (rigid, _) = rigid_reference(params, settle_s)?;
     let trial = loaded_trial(&run, id, settle_s);
     // The simulated cam speed is exact; the spectrum of a one-cycle window is not.
     let mut analyze_options = options.analyze.clone();
@@ -508,11 +551,12 @@ pub fn run_simulation(
         }
         let mut df = sim_frame(&run).map_err(|e| output::polars_err(dir, e))?;
         output::write_parquet(&dir.join("sim.parquet"), &mut df)?;
-        let json = serde_json::to_string_pretty(&run_json(id, params, summary.as_ref(), settle_s))
-            .map_err(|e| PipelineError::Output {
-                path: dir.join("run.json"),
-                message: e.to_string(),
-            })?;
+        let json =
+            serde_json::to_string_pretty(&run_json(id, params, summary.as_ref(), &rigid, settle_s))
+                .map_err(|e| PipelineError::Output {
+                    path: dir.join("run.json"),
+                    message: e.to_string(),
+                })?;
         output::write_file(&dir.join("run.json"), json.as_bytes())?;
         if write_rrd {
             let path = dir.join(format!("{id}.rrd"));
@@ -525,6 +569,7 @@ pub fn run_simulation(
         summary,
         settle_s,
         analysis,
+        rigid,
         dir,
     })
 }
@@ -714,6 +759,20 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             params.duration_s, outcome.settle_s
         ),
     }
+    let rigid = &outcome.rigid;
+    let share = outcome
+        .summary
+        .map(|s| s.speed_body_lengths_per_s / rigid.speed_body_lengths_per_s)
+        .filter(|x| x.is_finite())
+        .map_or_else(String::new, |x| {
+            format!("; the simulation reaches {:.0} % of it", 100.0 * x)
+        });
+    println!(
+        "rigid no-slip reference (same segments, tallest feet standing): {:.4} body lengths/s, retrograde {:.2}, wavelength length change {:.1} %{share}",
+        rigid.speed_body_lengths_per_s,
+        rigid.retrograde_ratio,
+        100.0 * rigid.wavelength_length_change
+    );
     print!(
         "{}",
         crate::cli::short_table(&outcome.analysis, &outcome.dir)

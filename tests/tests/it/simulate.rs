@@ -108,6 +108,24 @@ fn simulate_writes_every_output_and_one_wave_is_faster_than_three() {
             .as_f64()
             .expect("in contact");
         assert!((0.0..=1.0).contains(&back) && (0.0..=back).contains(&back_contact));
+        // The rigid no-slip reference of the same body (ch. 10.1): with one wave faster than
+        // the soft body (0.23 against 0.17 body lengths/s), with three about as fast (0.085
+        // against 0.099); its wavelength nearly constant with 12 segments per wave, 11.5 %
+        // off with 4.
+        let rigid = &run_json["rigid_reference"];
+        let rigid_bl = rigid["speed_body_lengths_per_s"]
+            .as_f64()
+            .expect("rigid speed");
+        assert!(
+            rigid_bl > 0.5 * bl && bl > 0.0,
+            "rigid {rigid_bl}, soft {bl}"
+        );
+        if waves == 1 {
+            assert!(rigid_bl > bl, "rigid {rigid_bl}, soft {bl}");
+        }
+        let change = rigid["wavelength_length_change"].as_f64().expect("change");
+        let expected = if waves == 1 { 0.010 } else { 0.115 };
+        assert!((change - expected).abs() < 0.002, "{waves} waves: {change}");
         speeds.push(bl);
         let fit = read_json(&d.join("fit.json"));
         assert_eq!(fit["source_format"], "generated");
