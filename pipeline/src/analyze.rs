@@ -7,7 +7,7 @@ use peristalsis_models::RobotGeometry;
 use peristalsis_models::fit::{
     self, FitOptions, FitProblem, FitResult, MarkerSeries, MeasuredStrainFit, Variant,
 };
-use peristalsis_reports::{Estimate, FitRow, TrialSummary};
+use peristalsis_reports::{Estimate, FitRow, ThesisReference, TrialSummary};
 use serde_json::{Value, json};
 
 use crate::derive::{self, DeriveOptions, Derived, RestLengthSource, geometry_from_meta};
@@ -410,6 +410,26 @@ impl Analysis {
         })
     }
 
+    /// The thesis results this analysis stands beside: the simulations of ch. 10.1 for a
+    /// simulated run, none for a controller run, else the second prototype.
+    pub fn thesis_reference(&self) -> ThesisReference {
+        match &self.trial.format {
+            peristalsis_ingest::SourceFormat::Generated { generator }
+                if generator == "simulation" =>
+            {
+                ThesisReference::Simulation {
+                    n_waves: self.trial.meta.robot.n_waves,
+                }
+            }
+            peristalsis_ingest::SourceFormat::Generated { generator }
+                if generator == "controller" =>
+            {
+                ThesisReference::None
+            }
+            _ => ThesisReference::SecondPrototype,
+        }
+    }
+
     /// The Markdown summary.
     pub fn summary(&self) -> TrialSummary {
         let d = &self.derived;
@@ -525,6 +545,7 @@ impl Analysis {
             slip_fraction: d.slip_fraction,
             rest_length_note,
             fits: self.fit_rows(),
+            reference: self.thesis_reference(),
         }
     }
 
@@ -544,7 +565,7 @@ impl Analysis {
         let curves = self.head_curves();
         // One summary serves both text documents (it holds the fit rows too).
         let summary = self.summary();
-        let fit_md = peristalsis_reports::fit_table_markdown(&summary.fits);
+        let fit_md = peristalsis_reports::fit_table_markdown(&summary.fits, summary.reference);
         let metadata_md = metadata_markdown(&summary);
         let input = RecordingInput {
             trial_id: self.trial_id(),

@@ -18,7 +18,8 @@ use std::path::{Component, Path, PathBuf};
 
 use clap::Args;
 use peristalsis_reports::{
-    ComparisonReport, ComparisonRun, Estimate, FitRow, SourceKind, fit_table_markdown,
+    ComparisonReport, ComparisonRun, Estimate, FitRow, SourceKind, ThesisReference,
+    fit_table_markdown,
 };
 use polars::prelude::*;
 use re_sdk::log::TimeColumn;
@@ -645,10 +646,25 @@ pub fn comparison_markdown(title: &str, runs: &[CompareRun]) -> String {
             "\n### {} ({})\n\n{}",
             r.id,
             r.kind.name(),
-            fit_table_markdown(&r.fits)
+            fit_table_markdown(&r.fits, thesis_reference(r))
         ));
     }
     out
+}
+
+/// The thesis results a compared run stands beside (see `Analysis::thesis_reference`).
+fn thesis_reference(r: &CompareRun) -> ThesisReference {
+    match r.kind {
+        SourceKind::Trial => ThesisReference::SecondPrototype,
+        SourceKind::Simulation => ThesisReference::Simulation {
+            n_waves: r
+                .run_json
+                .as_ref()
+                .and_then(|j| j["parameters"]["n_waves"].as_u64())
+                .map_or(0, |n| n as usize),
+        },
+        SourceKind::Controller => ThesisReference::None,
+    }
 }
 
 /// `to` relative to the folder `from` (both made absolute; `None` if that fails).

@@ -38,13 +38,74 @@ pub struct FitRow {
     pub iterations: u64,
 }
 
-/// The thesis' reference values for a variant of the second prototype (ch. 10.2, Fig. 36).
-pub fn thesis_reference(variant: &str) -> &'static str {
-    match variant {
-        "both" => "Q_strain 0.54, Q_slip 0.30 (Fig. 36 left)",
-        "both_clip" => "Q_slip 0.09 with clipping (Fig. 36 right)",
-        "measured_strain" => "Q_slip 0.31 in simulation (Fig. 34)",
-        _ => "",
+/// The thesis results a run is shown beside in its summary and report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ThesisReference {
+    /// A robot trial: the second prototype (ch. 10.2, Fig. 36).
+    #[default]
+    SecondPrototype,
+    /// A 2-D simulation of ch. 7 with this many waves (ch. 10.1, Fig. 31 to 34).
+    Simulation {
+        /// Waves on the body.
+        n_waves: usize,
+    },
+    /// Nothing of the kind in the thesis (controller runs: ch. 11 reports no fits).
+    None,
+}
+
+impl ThesisReference {
+    /// Heading of the thesis column of the motion table.
+    pub fn column_title(self) -> &'static str {
+        match self {
+            Self::SecondPrototype => "thesis (2nd prototype)",
+            Self::Simulation { .. } => "thesis (simulation, ch. 10.1)",
+            Self::None => "thesis",
+        }
+    }
+
+    /// The thesis's speed for this kind of run, in m/min.
+    pub fn mean_speed(self) -> &'static str {
+        match self {
+            Self::SecondPrototype => "4 m/min measured, 4.3 m/min model (ch. 10.2)",
+            Self::Simulation { .. } | Self::None => "",
+        }
+    }
+
+    /// The thesis's speed for this kind of run, in body lengths.
+    pub fn body_lengths_speed(self) -> &'static str {
+        match self {
+            Self::SecondPrototype => "6 body lengths/min without the cam, 4.5 with it (ch. 10.3)",
+            Self::Simulation { n_waves: 1 } => "10.2 body lengths/min = 0.17 /s (Fig. 31, 1 wave)",
+            Self::Simulation { n_waves: 2 } => "7.2 body lengths/min = 0.12 /s (Fig. 31, 2 waves)",
+            Self::Simulation { n_waves: 3 } => "4.7 body lengths/min = 0.078 /s (Fig. 31, 3 waves)",
+            Self::Simulation { .. } | Self::None => "",
+        }
+    }
+
+    /// The thesis's cam speed for this kind of run.
+    pub fn cycle(self) -> &'static str {
+        match self {
+            Self::SecondPrototype => "54 rpm = 0.9 Hz",
+            Self::Simulation { .. } | Self::None => "",
+        }
+    }
+
+    /// The thesis's values for fit `variant` of this kind of run.
+    pub fn fit(self, variant: &str) -> &'static str {
+        match (self, variant) {
+            (Self::SecondPrototype, "both") => "Q_strain 0.54, Q_slip 0.30 (Fig. 36 left)",
+            (Self::SecondPrototype, "both_clip") => "Q_slip 0.09 with clipping (Fig. 36 right)",
+            (Self::Simulation { n_waves: 1 }, "both") => {
+                "Q_strain 0.4, Q_slip/Q_strain 2 (Fig. 33, 1 wave)"
+            }
+            (Self::Simulation { n_waves: 3 }, "both") => {
+                "Q_strain 0.24, Q_slip/Q_strain 0.92 (Fig. 32, 3 waves)"
+            }
+            (Self::SecondPrototype | Self::Simulation { .. }, "measured_strain") => {
+                "Q_slip 0.31 in simulation (Fig. 34)"
+            }
+            _ => "",
+        }
     }
 }
 
@@ -91,6 +152,8 @@ pub struct TrialSummary {
     pub rest_length_note: String,
     /// Fit rows.
     pub fits: Vec<FitRow>,
+    /// The thesis results shown beside these.
+    pub reference: ThesisReference,
 }
 
 fn fmt_estimate(e: Option<Estimate>) -> String {
@@ -113,7 +176,7 @@ fn fmt_opt(v: Option<f64>, digits: usize, scale: f64) -> String {
 
 /// The fit table as Markdown: one row per variant; a variant that did not converge shows
 /// its reason instead of numbers.
-pub fn fit_table_markdown(rows: &[FitRow]) -> String {
+pub fn fit_table_markdown(rows: &[FitRow], reference: ThesisReference) -> String {
     let mut out = String::new();
     out.push_str("| variant | status | Q_strain | Q_slip | eps_floor | RMSE x (mm) | RMSE v (mm/s) | R² x | R² v | model speed (m/min) | iterations | thesis |\n");
     out.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
@@ -125,7 +188,7 @@ pub fn fit_table_markdown(rows: &[FitRow]) -> String {
                 r.variant,
                 reason,
                 r.iterations,
-                thesis_reference(&r.variant)
+                reference.fit(&r.variant)
             );
             continue;
         }
@@ -142,7 +205,7 @@ pub fn fit_table_markdown(rows: &[FitRow]) -> String {
             r.r2_velocity,
             fmt_opt(r.model_speed_mps, 3, 60.0),
             r.iterations,
-            thesis_reference(&r.variant)
+            reference.fit(&r.variant)
         );
     }
     out
@@ -161,12 +224,17 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
         s.markers.len(),
         s.markers.join(", ")
     );
-    out.push_str("## Motion\n\n| measure | value | thesis (2nd prototype) |\n|---|---|---|\n");
     let _ = writeln!(
         out,
-        "| mean speed | {:.4} m/s = {:.3} m/min | 4 m/min measured, 4.3 m/min model (ch. 10.2) |",
+        "## Motion\n\n| measure | value | {} |\n|---|---|---|",
+        s.reference.column_title()
+    );
+    let _ = writeln!(
+        out,
+        "| mean speed | {:.4} m/s = {:.3} m/min | {} |",
         s.mean_speed_mps,
-        s.mean_speed_mps * 60.0
+        s.mean_speed_mps * 60.0,
+        s.reference.mean_speed()
     );
     let _ = writeln!(
         out,
@@ -175,13 +243,16 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
     );
     let _ = writeln!(
         out,
-        "| speed | {:.2} body lengths/min | |",
-        s.body_lengths_per_min
+        "| speed | {:.2} body lengths/min | {} |",
+        s.body_lengths_per_min,
+        s.reference.body_lengths_speed()
     );
     let _ = writeln!(
         out,
-        "| cycle frequency | {:.4} Hz ({}) | 54 rpm = 0.9 Hz |",
-        s.cycle_frequency_hz, s.cycle_note
+        "| cycle frequency | {:.4} Hz ({}) | {} |",
+        s.cycle_frequency_hz,
+        s.cycle_note,
+        s.reference.cycle()
     );
     let _ = writeln!(out, "| cycle time | {:.4} s | |", s.cycle_time_s);
     let _ = writeln!(
@@ -207,7 +278,7 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
     );
     let _ = writeln!(out, "| segment rest length | {} | |\n", s.rest_length_note);
     out.push_str("## Fits (eq. 3-10)\n\n");
-    out.push_str(&fit_table_markdown(&s.fits));
+    out.push_str(&fit_table_markdown(&s.fits, s.reference));
     out.push_str("\nStandard errors assume independent residuals (a lower bound for correlated tracking noise).\n\n");
     out.push_str("## Metadata\n\n");
     for (k, v) in &s.metadata {
@@ -245,7 +316,7 @@ mod tests {
             model_speed_mps: Some(0.07),
             iterations: 600,
         };
-        let table = fit_table_markdown(&[row]);
+        let table = fit_table_markdown(&[row], ThesisReference::SecondPrototype);
         assert!(table.contains("not converged"));
         assert!(!table.contains("0.5000"));
     }

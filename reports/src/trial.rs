@@ -7,7 +7,7 @@ use serde::Serialize;
 use crate::ReportError;
 use crate::colour::{self, Ramp};
 use crate::format::{estimate, num, opt};
-use crate::markdown::{FitRow, TrialSummary, thesis_reference};
+use crate::markdown::{FitRow, ThesisReference, TrialSummary};
 use crate::page::{self, Cell, Table};
 use crate::plot::{self, Axes, Figure, HeatY, Heatmap, Line, Scale};
 
@@ -303,7 +303,7 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         head_velocity,
         variant_fits,
         measured_strain,
-        fits: fit_table(&s.fits),
+        fits: fit_table(&s.fits, s.reference),
         fit_note: "Standard errors assume independent residuals (a lower bound for correlated tracking noise). The clipping plane eps_floor is the strain floor of ch. 10.2.".into(),
         metadata: Table::key_value(
             "metadata",
@@ -317,7 +317,7 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
 fn motion_table(s: &TrialSummary) -> Table {
     let mut t = Table::new(
         "motion",
-        &["measure", "value", "thesis (2nd prototype)"],
+        &["measure", "value", s.reference.column_title()],
         "",
     );
     let mut row = |m: &str, v: String, thesis: &str| {
@@ -331,12 +331,12 @@ fn motion_table(s: &TrialSummary) -> Table {
             num(s.mean_speed_mps, 4),
             num(s.mean_speed_mps * 60.0, 3)
         ),
-        "4 m/min measured, 4.3 m/min model (ch. 10.2)",
+        s.reference.mean_speed(),
     );
     row(
         "speed",
         format!("{} body lengths/min", num(s.body_lengths_per_min, 2)),
-        "",
+        s.reference.body_lengths_speed(),
     );
     row(
         "body length (head to tail marker)",
@@ -346,7 +346,7 @@ fn motion_table(s: &TrialSummary) -> Table {
     row(
         "cycle frequency",
         format!("{} Hz ({})", num(s.cycle_frequency_hz, 4), s.cycle_note),
-        "54 rpm = 0.9 Hz",
+        s.reference.cycle(),
     );
     row("cycle time", format!("{} s", num(s.cycle_time_s, 4)), "");
     row(
@@ -379,7 +379,7 @@ fn motion_table(s: &TrialSummary) -> Table {
 }
 
 /// The fit table: one row per variant; a variant that did not converge shows its reason.
-pub(crate) fn fit_table(rows: &[FitRow]) -> Table {
+pub(crate) fn fit_table(rows: &[FitRow], reference: ThesisReference) -> Table {
     let mut t = Table::new(
         "fit-table",
         &[
@@ -420,7 +420,7 @@ pub(crate) fn fit_table(rows: &[FitRow]) -> Table {
             }
         }
         cells.push(Cell::num(r.iterations.to_string()));
-        cells.push(Cell::text(thesis_reference(&r.variant)));
+        cells.push(Cell::text(reference.fit(&r.variant)));
         t.rows.push(cells);
     }
     t

@@ -7,7 +7,7 @@ use std::f64::consts::TAU;
 use peristalsis_reports::{
     BatchReport, BatchRow, ComparisonReport, ComparisonRun, ControllerReport, ControllerRun,
     ControllerSweep, Estimate, FitRow, FittedCurve, SimulationReport, SourceKind, SummaryRow,
-    TrialReport, TrialSummary, WaveMeasures,
+    ThesisReference, TrialReport, TrialSummary, WaveMeasures,
 };
 
 pub fn fit_row(variant: &str, q_strain: f64, q_slip: f64) -> FitRow {
@@ -64,6 +64,7 @@ pub fn summary(id: &str, n_frames: usize, markers: usize) -> TrialSummary {
             fit_row("both", 0.54, 0.30),
             fit_row("both_clip", 0.55, 0.09),
         ],
+        reference: ThesisReference::SecondPrototype,
     }
 }
 
