@@ -205,3 +205,34 @@ fn too_short_a_trial_is_an_error() {
     );
     assert!(fit::fit(&problem(&data, 0.9), Variant::Both, &FitOptions::default()).is_err());
 }
+
+#[test]
+fn markers_moving_against_the_wave_give_no_negative_q_strain() {
+    // Guards the bound Q_strain >= 0: a robot filmed with the wrong x direction moves against
+    // its strain wave. Unbounded, the fit returned the wave half a cycle off with a negative
+    // Q_strain; bounded, no variant reports a negative strain efficiency.
+    let g = RobotGeometry::default();
+    let truth = WaveParams {
+        q_strain: 0.54,
+        q_slip: 0.30,
+        cam_phase_rad: 5.0,
+        ..WaveParams::ideal(&g)
+    };
+    let mut data = synthesize(truth, 12, 20.0, 100.0, 0.0005);
+    for x in data.x.iter_mut().chain(data.v.iter_mut()) {
+        x.iter_mut().for_each(|v| *v = -*v);
+    }
+    let p = problem(&data, 0.9);
+    for variant in [Variant::Strain, Variant::Both, Variant::BothClip] {
+        let f = fit::fit(&p, variant, &FitOptions::default()).expect("fit");
+        println!(
+            "{variant:?}: {:?}, Q_strain {}",
+            f.status, f.params.q_strain
+        );
+        assert!(
+            !(f.params.q_strain < 0.0),
+            "{variant:?}: Q_strain {}",
+            f.params.q_strain
+        );
+    }
+}
