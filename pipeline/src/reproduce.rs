@@ -6,7 +6,7 @@
 //! (`<fixtures>/p2-*/trial.csv`) into `<out>/trials/`, compares everything into
 //! `<out>/comparison/` and writes `<out>/reproduce.md`: the thesis figures beside ours, each
 //! with a pass/fail on the ordering issue 5 demands, and the rigid no-slip reference of the
-//! same body ([`rigid_row`]).
+//! same body ([`RigidRow`]).
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +20,7 @@ use crate::analyze::{self, AnalyzeOptions};
 use crate::compare::{self, CompareOptions, CompareRun};
 use crate::error::PipelineError;
 use crate::output;
-use crate::simulate::{self, SimulateOptions};
+use crate::simulate::{self, RigidReference, SimulateOptions, SimulationOutcome};
 
 /// `peristalsis reproduce`.
 #[derive(Debug, Args)]
@@ -133,45 +133,34 @@ pub struct ReproduceOutcome {
     pub rigid: Vec<RigidRow>,
 }
 
-/// The rigid no-slip body (`models::sim::rigid_kinematics`) with one wave count, measured and
-/// fitted over the window the simulation is analyzed in. NaN where a measure is undefined.
+/// The rigid no-slip reference of one simulation (`models::sim::rigid_kinematics`), with
+/// the fit `both` over the window the simulation is analyzed in (NaN if it fails).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigidRow {
     /// Waves on the body.
     pub waves: usize,
-    /// Speed of the feet, body lengths/s.
-    pub speed_body_lengths_per_s: f64,
+    /// Speed, retrograde ratio and wavelength length change.
+    pub reference: RigidReference,
     /// Fit `both`: Q_strain.
     pub q_strain: f64,
     /// Fit `both`: Q_slip.
     pub q_slip: f64,
-    /// Backward over forward travel of the feet.
-    pub retrograde_ratio: f64,
-    /// Change of one wavelength's length over a cam cycle, relative to the shortest.
-    pub wavelength_change: f64,
 }
 
-/// The rigid reference for `waves` waves over `duration_s`, analyzed from the simulation's
-/// settling time, with the fit `both`.
-pub fn rigid_row(waves: usize, duration_s: f64) -> Result<RigidRow, PipelineError> {
-    let params = SimParams {
-        duration_s,
-        ..SimParams::fig31(waves)
-    };
-    let from_s = simulate::default_settle_s(&params);
-    let (reference, run) = simulate::rigid_reference(&params, from_s)?;
-    let both = run
-        .fit(from_s, Variant::Both, &FitOptions::default())
+/// The rigid row of a finished simulation: its reference, and the fit `both` of its rigid
+/// run from the same settling time.
+fn rigid_row(waves: usize, simulation: &SimulationOutcome) -> RigidRow {
+    let both = simulation
+        .rigid_run
+        .fit(simulation.settle_s, Variant::Both, &FitOptions::default())
         .ok()
         .filter(|f| f.converged());
-    Ok(RigidRow {
+    RigidRow {
         waves,
-        speed_body_lengths_per_s: reference.speed_body_lengths_per_s,
+        reference: simulation.rigid,
         q_strain: both.as_ref().map_or(f64::NAN, |f| f.params.q_strain),
         q_slip: both.as_ref().map_or(f64::NAN, |f| f.params.q_slip),
-        retrograde_ratio: reference.retrograde_ratio,
-        wavelength_change: reference.wavelength_length_change,
-    })
+    }
 }
 
 /// Id of the Fig. 31 simulation with `waves` waves.
@@ -212,6 +201,7 @@ pub fn reproduce(
     };
     let mut dirs = Vec::new();
     let mut simulations = Vec::new();
+    let mut rigid = Vec::new();
     for &waves in &options.waves {
         let params = SimParams {
             duration_s: options.duration_s,
@@ -230,6 +220,7 @@ pub fn reproduce(
         )?;
         dirs.push(outcome.dir.clone());
         simulations.push((waves, outcome.summary));
+        rigid.push(rigid_row(waves, &outcome));
     }
     if let Some(runner) = controller {
         let dir = out.join("controller");
@@ -267,11 +258,6 @@ pub fn reproduce(
         },
     )?;
     let checks = checks(&simulations, &runs);
-    let rigid = options
-        .waves
-        .iter()
-        .map(|&w| rigid_row(w, options.duration_s))
-        .collect::<Result<Vec<_>, _>>()?;
     let outcome = ReproduceOutcome {
         simulations,
         runs,
@@ -465,12 +451,12 @@ Runs compared: {} ({} trials, {} simulations, {} controller runs); table in `com
             out.push_str(&format!(
                 "| {} | {} | {} | {} | {} | {} | {} % |\n",
                 r.waves,
-                fmt(r.speed_body_lengths_per_s, 3),
+                fmt(r.reference.speed_body_lengths_per_s, 3),
                 fmt(r.q_strain, 3),
                 fmt(r.q_slip, 3),
                 fmt(r.q_slip / r.q_strain, 2),
-                fmt(r.retrograde_ratio, 2),
-                fmt(100.0 * r.wavelength_change, 1),
+                fmt(r.reference.retrograde_ratio, 2),
+                fmt(100.0 * r.reference.wavelength_length_change, 1),
             ));
         }
     }

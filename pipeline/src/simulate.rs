@@ -83,8 +83,10 @@ pub struct SimulationOutcome {
     pub settle_s: f64,
     /// The analysis of the feet.
     pub analysis: Analysis,
-    /// The rigid no-slip body with the same parameters, over the same window.
+    /// The rigid no-slip body with the same parameters, measured over the same window.
     pub rigid: RigidReference,
+    /// That body's run (feet, for fits).
+    pub rigid_run: sim::KinematicRun,
     /// The result folder.
     pub dir: PathBuf,
 }
@@ -525,7 +527,7 @@ pub fn run_simulation(
         )));
     }
     let summary = run.summary(settle_s);
-    let (rigid, _) = rigid_reference(params, settle_s)?;
+    let (rigid, rigid_run) = rigid_reference(params, settle_s)?;
     let trial = loaded_trial(&run, id, settle_s);
     // The simulated cam speed is exact; the spectrum of a one-cycle window is not.
     let mut analyze_options = options.analyze.clone();
@@ -570,6 +572,7 @@ pub fn run_simulation(
         settle_s,
         analysis,
         rigid,
+        rigid_run,
         dir,
     })
 }

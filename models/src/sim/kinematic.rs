@@ -15,10 +15,9 @@
 
 use super::actuation::eq_7_1_length_m;
 use super::params::{SimError, SimParams};
-use super::summary::FootTravel;
+use super::summary::{FootTravel, fit_feet, mean_body_length_m, whole_cycles_to_s};
 use crate::error::ModelError;
-use crate::fit::{self, FitOptions, FitProblem, FitResult, MarkerSeries, Variant};
-use crate::signal;
+use crate::fit::{FitOptions, FitResult, Variant};
 
 /// Two hoops closer than this stand together, m (the equal phases of three waves differ
 /// only by rounding).
@@ -144,14 +143,9 @@ impl KinematicRun {
 
     /// Window of whole cam cycles from `from_s`: first and last sample index.
     fn window(&self, from_s: f64) -> Option<(usize, usize)> {
-        let period = 1.0 / self.params.cam_frequency_hz();
-        let end = *self.time_s.last()?;
-        let cycles = ((end - from_s) / period + 1e-9).floor();
-        if cycles < 1.0 {
-            return None;
-        }
+        let to_s = whole_cycles_to_s(&self.params, from_s, *self.time_s.last()?)?;
         let i0 = self.index_from(from_s)?;
-        let i1 = self.index_from(from_s + cycles * period)?;
+        let i1 = self.index_from(to_s)?;
         (i1 > i0).then_some((i0, i1))
     }
 
@@ -162,11 +156,7 @@ impl KinematicRun {
         let n = self.foot_x_m.len() as f64;
         let moved: f64 = self.foot_x_m.iter().map(|x| x[i1] - x[i0]).sum::<f64>() / n;
         let speed_mps = moved / (self.time_s[i1] - self.time_s[i0]);
-        let body_m = (i0..=i1)
-            .map(|k| self.segment_length_m.iter().map(|s| s[k]).sum::<f64>())
-            .sum::<f64>()
-            / (i1 - i0 + 1) as f64;
-        Some(speed_mps / body_m)
+        Some(speed_mps / mean_body_length_m(&self.segment_length_m, i0, i1))
     }
 
     /// Backward over forward travel of the feet over whole cam cycles from `from_s` (as
@@ -178,40 +168,22 @@ impl KinematicRun {
     }
 
     /// Fits the analytical model (eq. 3-10) to all feet from `from_s` on, as the simulation's
-    /// feet are fitted (same geometry, phases and cam frequency; velocities by a Savitzky-Golay
-    /// derivative over 11 samples).
+    /// feet are fitted ([`super::SimRun::fit_feet`]).
     pub fn fit(
         &self,
         from_s: f64,
         variant: Variant,
         options: &FitOptions,
     ) -> Result<FitResult, ModelError> {
-        let i0 = self
-            .index_from(from_s)
-            .ok_or_else(|| ModelError::InsufficientData(format!("no sample after {from_s} s")))?;
-        let time = &self.time_s[i0..];
-        let velocities: Vec<Vec<f64>> = self
-            .foot_x_m
-            .iter()
-            .map(|x| signal::savgol_derivative(&x[i0..], time, 11))
-            .collect();
-        let geometry = self.params.robot_geometry();
-        let problem = FitProblem {
-            geometry,
-            time_s: time,
-            markers: self
-                .foot_x_m
-                .iter()
-                .zip(&velocities)
-                .enumerate()
-                .map(|(i, (x, v))| MarkerSeries {
-                    phase_rad: geometry.actuator_phase_rad(i),
-                    x_m: &x[i0..],
-                    velocity_mps: v,
-                })
-                .collect(),
-            cam_frequency_hz: self.params.cam_frequency_hz(),
-        };
-        fit::fit(&problem, variant, options)
+        let feet: Vec<usize> = (0..self.foot_x_m.len()).collect();
+        fit_feet(
+            &self.params,
+            &self.time_s,
+            &self.foot_x_m,
+            &feet,
+            from_s,
+            variant,
+            options,
+        )
     }
 }

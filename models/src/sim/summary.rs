@@ -1,7 +1,11 @@
 //! Measures of a simulation run that ch. 10.1 reports: speed in body lengths per second
 //! (Fig. 31) and the peak segment strain against eq. 6-7.
 
+use super::params::SimParams;
 use super::run::SimRun;
+use crate::error::ModelError;
+use crate::fit::{self, FitOptions, FitProblem, FitResult, MarkerSeries, Variant};
+use crate::signal;
 
 /// Speed and strain measures of one run, taken over whole cam cycles after a settling time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +36,62 @@ pub struct SimSummary {
     /// The part of `retrograde_ratio` travelled while the foot touches the ground (slip of
     /// an anchor, rather than a lifted foot carried backwards).
     pub retrograde_in_contact_ratio: f64,
+}
+
+/// End of the whole cam cycles from `from_s` in a run ending at `end_s`, s; `None` if not
+/// even one cycle fits.
+pub(super) fn whole_cycles_to_s(params: &SimParams, from_s: f64, end_s: f64) -> Option<f64> {
+    let period = 1.0 / params.cam_frequency_hz();
+    let cycles = ((end_s - from_s) / period + 1e-9).floor();
+    (cycles >= 1.0).then_some(from_s + cycles * period)
+}
+
+/// Mean over samples `i0..=i1` of the body length (the sum of `segment_length_m[segment]
+/// [sample]` over segments), m.
+pub(super) fn mean_body_length_m(segment_length_m: &[Vec<f64>], i0: usize, i1: usize) -> f64 {
+    (i0..=i1)
+        .map(|k| segment_length_m.iter().map(|s| s[k]).sum::<f64>())
+        .sum::<f64>()
+        / (i1 - i0 + 1) as f64
+}
+
+/// Fits the analytical model (eq. 3-10) jointly to the feet `feet` (segment indices) of a run
+/// from `from_s` on: the run's geometry, actuator phases and cam frequency, velocities by a
+/// Savitzky-Golay derivative over 11 samples.
+pub(super) fn fit_feet(
+    params: &SimParams,
+    time_s: &[f64],
+    foot_x_m: &[Vec<f64>],
+    feet: &[usize],
+    from_s: f64,
+    variant: Variant,
+    options: &FitOptions,
+) -> Result<FitResult, ModelError> {
+    let i0 = time_s
+        .iter()
+        .position(|&t| t >= from_s - 1e-12)
+        .ok_or_else(|| ModelError::InsufficientData(format!("no sample after {from_s} s")))?;
+    let time = &time_s[i0..];
+    let tracks: Vec<(usize, &[f64], Vec<f64>)> = feet
+        .iter()
+        .filter_map(|&i| foot_x_m.get(i).map(|x| (i, x)))
+        .map(|(i, x)| (i, &x[i0..], signal::savgol_derivative(&x[i0..], time, 11)))
+        .collect();
+    let geometry = params.robot_geometry();
+    let problem = FitProblem {
+        geometry,
+        time_s: time,
+        markers: tracks
+            .iter()
+            .map(|(i, x, v)| MarkerSeries {
+                phase_rad: geometry.actuator_phase_rad(*i),
+                x_m: x,
+                velocity_mps: v,
+            })
+            .collect(),
+        cam_frequency_hz: params.cam_frequency_hz(),
+    };
+    fit::fit(&problem, variant, options)
 }
 
 /// Forward and backward travel of the feet between two samples, summed over feet and steps.
@@ -79,13 +139,7 @@ impl SimRun {
     /// Summary over whole cam cycles starting at `from_s`; `None` if the run has less than
     /// one full cycle after `from_s`.
     pub fn summary(&self, from_s: f64) -> Option<SimSummary> {
-        let period = 1.0 / self.params.cam_frequency_hz();
-        let end = *self.time_s.last()?;
-        let cycles = ((end - from_s) / period + 1e-9).floor();
-        if cycles < 1.0 {
-            return None;
-        }
-        let to_s = from_s + cycles * period;
+        let to_s = whole_cycles_to_s(&self.params, from_s, *self.time_s.last()?)?;
         let i0 = self.index_at(from_s)?;
         let i1 = self.index_at(to_s)?;
         if i1 <= i0 {
@@ -94,10 +148,7 @@ impl SimRun {
         let span = self.time_s[i1] - self.time_s[i0];
         let mean_speed_mps = (self.com_x_m[i1] - self.com_x_m[i0]) / span;
         let n = (i1 - i0 + 1) as f64;
-        let mean_body_length_m = (i0..=i1)
-            .map(|k| self.segment_length_m.iter().map(|s| s[k]).sum::<f64>())
-            .sum::<f64>()
-            / n;
+        let mean_body_length_m = mean_body_length_m(&self.segment_length_m, i0, i1);
         let e = self.params.rest_segment_length_m();
         let peak_strain = self
             .segment_length_m
@@ -131,6 +182,26 @@ impl SimRun {
             retrograde_ratio: travel.backward_m / travel.forward_m,
             retrograde_in_contact_ratio: travel.backward_in_contact_m / travel.forward_m,
         })
+    }
+
+    /// Fits the analytical model (eq. 3-10) jointly to the feet `feet` (segment indices, head
+    /// = 0) from `from_s` on, as the pipeline fits robot markers.
+    pub fn fit_feet(
+        &self,
+        from_s: f64,
+        feet: &[usize],
+        variant: Variant,
+        options: &FitOptions,
+    ) -> Result<FitResult, ModelError> {
+        fit_feet(
+            &self.params,
+            &self.time_s,
+            &self.foot_x_m,
+            feet,
+            from_s,
+            variant,
+            options,
+        )
     }
 
     /// Index of the sample nearest `time_s`.

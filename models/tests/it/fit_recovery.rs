@@ -56,6 +56,16 @@ fn synthesize(truth: WaveParams, n_markers: usize, seconds: f64, fps: f64, noise
     }
 }
 
+/// The second prototype's Fig. 36 values without clipping, at cam phase 5 rad.
+fn prototype_truth() -> WaveParams {
+    WaveParams {
+        q_strain: 0.54,
+        q_slip: 0.30,
+        cam_phase_rad: 5.0,
+        ..WaveParams::ideal(&RobotGeometry::default())
+    }
+}
+
 fn problem(d: &Data, frequency_hz: f64) -> FitProblem<'_> {
     FitProblem {
         geometry: RobotGeometry::default(),
@@ -121,13 +131,7 @@ fn both_clip_recovers_truth_at_half_millimetre_noise() {
 
 #[test]
 fn both_recovers_unclipped_truth_and_slip_only_fits_worse() {
-    let g = RobotGeometry::default();
-    let truth = WaveParams {
-        q_strain: 0.54,
-        q_slip: 0.30,
-        cam_phase_rad: 5.0,
-        ..WaveParams::ideal(&g)
-    };
+    let truth = prototype_truth();
     let data = synthesize(truth, 12, 20.0, 100.0, 0.0005);
     let p = problem(&data, 0.9);
     let both = fit::fit(&p, Variant::Both, &FitOptions::default()).expect("fit");
@@ -211,13 +215,7 @@ fn markers_moving_against_the_wave_give_no_negative_q_strain() {
     // Guards the bound Q_strain >= 0: a robot filmed with the wrong x direction moves against
     // its strain wave. Unbounded, the fit returned the wave half a cycle off with a negative
     // Q_strain; bounded, no variant reports a negative strain efficiency.
-    let g = RobotGeometry::default();
-    let truth = WaveParams {
-        q_strain: 0.54,
-        q_slip: 0.30,
-        cam_phase_rad: 5.0,
-        ..WaveParams::ideal(&g)
-    };
+    let truth = prototype_truth();
     let mut data = synthesize(truth, 12, 20.0, 100.0, 0.0005);
     for x in data.x.iter_mut().chain(data.v.iter_mut()) {
         x.iter_mut().for_each(|v| *v = -*v);

@@ -1,7 +1,7 @@
 //! Guards the 2-D dynamic simulation of ch. 7 against the thesis results of ch. 10.1 and
 //! against the physics it must keep (joints, ground, determinism).
 
-use peristalsis_models::fit::{self, FitOptions, FitProblem, MarkerSeries, Variant};
+use peristalsis_models::fit::{self, FitOptions, Variant};
 use peristalsis_models::signal;
 use peristalsis_models::sim::{self, SimError, SimParams, SimRun, StripKind, TorsionModel};
 
@@ -374,36 +374,19 @@ fn outputs_have_the_documented_shape_and_physics_holds() {
 }
 
 /// Fits the analytical model (eq. 3-10) to the feet of a simulated run, like the pipeline
-/// does with robot markers: all feet jointly, velocities by Savitzky-Golay.
+/// does with robot markers: all feet jointly (or only foot `FOOT`), from the settling time.
 fn fit_run(run: &SimRun, variant: Variant) -> fit::FitResult {
-    let p = &run.params;
-    let i0 = run
-        .time_s
-        .iter()
-        .position(|&t| t >= settle_s(p))
-        .expect("window");
-    let time: Vec<f64> = run.time_s[i0..].to_vec();
-    let x: Vec<Vec<f64>> = run.foot_x_m.iter().map(|x| x[i0..].to_vec()).collect();
-    let v: Vec<Vec<f64>> = x
-        .iter()
-        .map(|x| signal::savgol_derivative(x, &time, 11))
-        .collect();
-    let geometry = p.robot_geometry();
     let only: Option<usize> = std::env::var("FOOT").ok().and_then(|s| s.parse().ok());
-    let problem = FitProblem {
-        geometry,
-        time_s: &time,
-        markers: (0..p.n_segments)
-            .filter(|i| only.is_none_or(|o| o == *i))
-            .map(|i| MarkerSeries {
-                phase_rad: geometry.actuator_phase_rad(i),
-                x_m: &x[i],
-                velocity_mps: &v[i],
-            })
-            .collect(),
-        cam_frequency_hz: p.cam_frequency_hz(),
-    };
-    fit::fit(&problem, variant, &FitOptions::default()).expect("fit runs")
+    let feet: Vec<usize> = (0..run.params.n_segments)
+        .filter(|i| only.is_none_or(|o| o == *i))
+        .collect();
+    run.fit_feet(
+        settle_s(&run.params),
+        &feet,
+        variant,
+        &FitOptions::default(),
+    )
+    .expect("fit runs")
 }
 
 #[test]
