@@ -6,7 +6,7 @@
 //! tracks (parse + calibration) repeatedly; the median time gives MB/s of file bytes, and for
 //! MCAP also of decoded message bytes (the JSON the reader parses).
 //!
-//! Run: `cargo bench -p peristalsis-ingest --profile dev --bench ingest`
+//! Run: `cargo bench --workspace --profile dev --bench ingest`
 //! (`BENCH_ROWS` sets the frame count, default 100000; `BENCH_RUNS` the repetitions, 7).
 
 use std::io::Cursor;

@@ -6,7 +6,7 @@
 //! - a 32 x 32 WieLeft x WieRight sweep of 1800-step runs on all cores: target < 30 s on
 //!   2 cores (`BENCH_SWEEP_N=8` shrinks the grid to 8 x 8; `BENCH_SWEEP_N=0` skips it).
 //!
-//! Run: `cargo bench -p peristalsis-models --profile dev --bench controller` (the dev
+//! Run: `cargo bench --workspace --profile dev --bench controller` (the dev
 //! profile builds the models crate at opt-level 3, see the workspace Cargo.toml).
 
 use std::time::{Duration, Instant};

@@ -1,6 +1,6 @@
 //! Benchmark of the ch. 7 simulation: 10 s of simulated time, 12 segments, two waves.
 //! Target: under 5 s wall on one core (issue 5). Run with
-//! `cargo bench -p peristalsis-models --profile dev --bench sim`.
+//! `cargo bench --workspace --profile dev --bench sim`.
 
 use std::time::Instant;
 

@@ -2,7 +2,7 @@
 //! show): a 60 s, 100 fps, 12-marker trial (12 x 6000 kymographs), a 150-element x 1800-step
 //! controller run with a 32 x 32 sweep, and a 1000-trial batch.
 //!
-//! Run: `cargo bench -p peristalsis-reports --bench render` (`BENCH_RUNS`, default 15).
+//! Run: `cargo bench --workspace --profile dev --bench render` (`BENCH_RUNS`, default 15).
 
 use std::time::{Duration, Instant};
 
