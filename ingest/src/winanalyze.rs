@@ -8,7 +8,8 @@
 //! * a header row with a time column (`Time [s]`, `t [s]`, `Zeit [s]`, `Time [ms]`) and/or
 //!   a frame column (`Frame`, `Frame #`, `Bild`), then per point `<name> X [unit]` and
 //!   `<name> Y [unit]` (also `<name>_X`, `<name>.X`), optional velocity/acceleration and
-//!   other extra columns, and optionally a unit row (`;[s];[mm];[mm]`) under the header;
+//!   other extra columns, and optionally a unit row under the header, bracketed or bare,
+//!   its frame cell usually empty (`;[s];[mm];[mm]`, `;s;mm;mm`);
 //! * separator `;`, tab or `,` and decimal point or (with `;`/tab) decimal comma, both
 //!   detected; quoted fields; gaps as empty cells, `-` or `NaN`;
 //! * UTF-8 with or without BOM, LF or CRLF, blank lines anywhere.
@@ -623,6 +624,53 @@ fn looks_numeric(cell: &str) -> bool {
     !t.is_empty() && (t.parse::<f64>().is_ok() || t.replace(',', ".").parse::<f64>().is_ok())
 }
 
+/// Whether the line under the header is a unit row: every non-empty cell is a unit, bracketed
+/// (`[mm]`, `(s)`) or bare (`mm`, `s`, `mm/s`), and at least one is a length or time unit or
+/// bracketed. Cells may be empty: the frame column has no unit, so the usual row is
+/// `;s;mm;mm` or `;[s];[mm];[mm]`.
+fn is_unit_row(cells: &[Cell]) -> bool {
+    let non_empty = || {
+        cells
+            .iter()
+            .map(|c| c.text.trim())
+            .filter(|t| !t.is_empty())
+    };
+    let known = |t: &str| {
+        bracketed_unit(t).is_some() || Unit::parse(t).is_some() || TimeUnit::parse(t).is_some()
+    };
+    non_empty().next().is_some()
+        && non_empty().all(|t| unit_row_unit(t).is_some() || bracketed_unit(t) == Some(""))
+        && non_empty().any(known)
+}
+
+/// The inside of a cell that is `[unit]` or `(unit)` as a whole (possibly empty).
+fn bracketed_unit(text: &str) -> Option<&str> {
+    let t = text.trim();
+    [('[', ']'), ('(', ')')]
+        .into_iter()
+        .find_map(|(open, close)| {
+            t.strip_prefix(open)
+                .and_then(|rest| rest.strip_suffix(close))
+                .map(str::trim)
+        })
+}
+
+/// The unit a unit-row cell names: the inside of `[unit]`/`(unit)`, or a bare unit-like
+/// token (starts with a letter; letters, digits, `/`, `^`, `²`, `³`, `·`, `*`, `°`, `%`; at
+/// most 16 characters, so a title or a name is never taken for a unit). `None` when empty.
+fn unit_row_unit(text: &str) -> Option<&str> {
+    if let Some(inner) = bracketed_unit(text) {
+        return (!inner.is_empty()).then_some(inner);
+    }
+    let t = text.trim();
+    let unit_like = t.chars().count() <= 16
+        && t.chars().next().is_some_and(char::is_alphabetic)
+        && t.chars().all(|c| {
+            c.is_alphanumeric() || matches!(c, '/' | '^' | '²' | '³' | '·' | '*' | '°' | '%')
+        });
+    unit_like.then_some(t)
+}
+
 /// Splits a trailing `[unit]` or `(unit)` off a header cell: (base, unit).
 fn split_unit(text: &str) -> (&str, Option<&str>) {
     let t = text.trim();
@@ -866,8 +914,7 @@ impl HeaderContext<'_> {
         });
         let from_row = self.unit_row.and_then(|(line, cells)| {
             let cell = cells.get(i)?;
-            let (_, unit) = split_unit(&cell.text);
-            unit.map(|u| UnitText {
+            unit_row_unit(&cell.text).map(|u| UnitText {
                 text: u.to_owned(),
                 line,
                 column: cell.column,
@@ -1519,16 +1566,7 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
             continue;
         }
         let cells = split_cells(line, sep_byte, trim_tab);
-        let bracketed = |t: &str| {
-            let t = t.trim();
-            (t.starts_with('[') && t.ends_with(']')) || (t.starts_with('(') && t.ends_with(')'))
-        };
-        if !cells.is_empty()
-            && cells
-                .iter()
-                .all(|c| c.text.is_empty() || bracketed(&c.text))
-            && cells.iter().any(|c| bracketed(&c.text))
-        {
+        if is_unit_row(&cells) {
             unit_row = Some((line_no, cells));
             data_lines = lines.clone();
         }

@@ -71,6 +71,42 @@ fn unit_row_and_milliseconds() {
     assert_eq!(e.time.as_ref().unwrap().seconds(), [0.0, 0.005]);
 }
 
+/// Guards issue 13 item 1: the usual unit row has an empty frame cell (frames have no unit)
+/// and often bare units; it is read as units, not as a data row.
+#[test]
+fn unit_row_with_empty_frame_cell_and_bare_units() {
+    for (sep, units) in [
+        (';', ";s;mm;mm;mm;mm;mm;mm"),
+        ('\t', "\ts\tmm\tmm\tmm\tmm\tmm\tmm"),
+        (',', ",s,mm,mm,mm,mm,mm,mm"),
+        (';', ";[s];[mm];[mm];[mm];[mm];[mm];[mm]"),
+        (';', " ; ms ; cm ; cm ; cm ; cm ; cm ; cm "),
+    ] {
+        let header =
+            ["Frame", "Time", "A X", "A Y", "B X", "B Y", "C X", "C Y"].join(&sep.to_string());
+        let row = |f: u32, t: &str| {
+            [f.to_string().as_str(), t, "1", "2", "3", "4", "5", "6"].join(&sep.to_string())
+        };
+        let text = format!("{header}\n{units}\n{}\n{}\n", row(0, "0"), row(1, "10"));
+        let e = read(&text);
+        assert!(e.dialect.unit_row, "{units:?}");
+        assert_eq!(e.row_lines, [3, 4], "{units:?}");
+        let ms = units.contains("ms");
+        let time = e.time.as_ref().unwrap();
+        assert_eq!(
+            time.unit,
+            if ms { TimeUnit::Ms } else { TimeUnit::S },
+            "{units:?}"
+        );
+        let unit = if ms { Unit::Cm } else { Unit::Mm };
+        assert!(e.points.iter().all(|p| p.unit == Some(unit)), "{units:?}");
+    }
+    // A row of gaps under the header stays data: `NaN` is no unit.
+    let e = read("Frame;Time;A X;A Y\n0;0;NaN;NaN\n1;0.01;1;2\n");
+    assert!(!e.dialect.unit_row);
+    assert_eq!(e.row_lines, [2, 3]);
+}
+
 #[test]
 fn name_styles_and_case() {
     let e = read(
