@@ -26,22 +26,7 @@ done
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 # The archive of batch.sh, written once by the new build and read by both.
-seps=(semicolon tab comma)
-bin=$new/debug/peristalsis
-for ((i = 0; i < n; i++)); do
-  day="$work/archive/day$((i % 10))"
-  mkdir -p "$day"
-  if [ $((i % 2)) -eq 1 ]; then
-    "$bin" synth --out "$day/run$i.mcap" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
-      --eps-floor 0.3 --q-slip 0.1 >/dev/null
-    continue
-  fi
-  sep=${seps[$((i / 2 % 3))]}
-  extra=()
-  [ "$sep" != comma ] && [ $((i / 2 % 2)) -eq 0 ] && extra=(--decimal-comma)
-  "$bin" synth --out "$day/run$i.csv" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
-    --separator "$sep" "${extra[@]}" --eps-floor 0.3 --q-slip 0.1 >/dev/null
-done
+"$(dirname "$0")/archive.sh" "$n" "$work/archive" "$new/debug/peristalsis"
 for r in $(seq "$rounds"); do
   for flags in "--no-report" ""; do
     for t in "$old" "$new"; do

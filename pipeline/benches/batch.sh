@@ -10,22 +10,8 @@ n=${1:-1000}
 bin=${2:-${CARGO_TARGET_DIR:-$HOME/.cache/peristalsis-target}/debug/peristalsis}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-seps=(semicolon tab comma)
 echo "generating $n trials in $work/archive"
-for ((i = 0; i < n; i++)); do
-  day="$work/archive/day$((i % 10))"
-  mkdir -p "$day"
-  if [ $((i % 2)) -eq 1 ]; then
-    "$bin" synth --out "$day/run$i.mcap" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
-      --eps-floor 0.3 --q-slip 0.1 >/dev/null
-    continue
-  fi
-  sep=${seps[$((i / 2 % 3))]}
-  extra=()
-  [ "$sep" != comma ] && [ $((i / 2 % 2)) -eq 0 ] && extra=(--decimal-comma)
-  "$bin" synth --out "$day/run$i.csv" --trial-id "run$i" --seed "$i" --duration-s 20 --fps 100 \
-    --separator "$sep" "${extra[@]}" --eps-floor 0.3 --q-slip 0.1 >/dev/null
-done
+"$(dirname "$0")/archive.sh" "$n" "$work/archive" "$bin"
 du -sh "$work/archive"
 echo "$(find "$work/archive" -name '*.mcap' | wc -l) MCAP and $(find "$work/archive" -name '*.csv' | wc -l) CSV trials"
 # The issue 3 target (< 60 s on 2 cores with .rrd files) predates the HTML reports of issue 6,
