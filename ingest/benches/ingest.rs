@@ -58,6 +58,7 @@ fn export(rows: usize) -> WinAnalyzeExport {
         dialect: Dialect {
             separator: Separator::Semicolon,
             decimal_comma: false,
+            encoding: peristalsis_ingest::TextEncoding::Utf8,
             bom: false,
             line_ending: LineEnding::Lf,
             unit: Some(Unit::Mm),
@@ -164,7 +165,13 @@ fn main() {
             .expect("mcap")
             .into_inner();
         let (d, n) = time(runs, || {
-            let raw = read_mcap(bytes.as_slice(), path, &McapReadOptions::default()).expect("mcap");
+            let raw = read_mcap(
+                bytes.as_slice(),
+                bytes.len() as u64,
+                path,
+                &McapReadOptions::default(),
+            )
+            .expect("mcap");
             let trial =
                 trial_from_export(&raw.table, path, TrialMeta::default(), None).expect("tracks");
             trial.tracks.n_frames()

@@ -33,7 +33,7 @@ pub enum IngestError {
         /// The export.
         path: PathBuf,
     },
-    /// The export is not valid UTF-8 text.
+    /// The export starts with a UTF-8 byte-order mark but is not valid UTF-8.
     #[error(
         "{path}:{line}:{column}: invalid UTF-8 (byte offset {byte_offset}); expected UTF-8 text{hint}"
     )]
@@ -48,6 +48,24 @@ pub enum IngestError {
         byte_offset: usize,
         /// Extra advice, e.g. for UTF-16 or Latin-1 exports (may be empty).
         hint: &'static str,
+    },
+    /// The file is not text in any encoding an export comes in (a binary file, a
+    /// broken UTF-16 file).
+    #[error(
+        "{path}:{line}:{column}: {found} at byte offset {byte_offset} is not text; expected a \
+         text export in UTF-8, UTF-16 (with byte-order mark) or Windows-1252"
+    )]
+    NotText {
+        /// The export.
+        path: PathBuf,
+        /// 1-based line of the offending character.
+        line: usize,
+        /// 1-based character column of the offending character.
+        column: usize,
+        /// 0-based byte offset in the file.
+        byte_offset: usize,
+        /// What was found (a control character, an unpaired surrogate).
+        found: String,
     },
     /// No line of the file looks like a header row.
     #[error(
@@ -349,6 +367,23 @@ pub enum IngestError {
         /// The channels present with their schemas and why each was skipped.
         found: String,
     },
+    /// The messages name so many markers, each in so few frames, that the marker table
+    /// would be far larger than the file.
+    #[error(
+        "{path}: the messages name {markers} markers over {frames} frames but hold only \
+         {samples} marker samples; expected most markers in most frames (a damaged or \
+         generated file?)"
+    )]
+    McapTrialShape {
+        /// The MCAP file.
+        path: PathBuf,
+        /// Distinct marker names.
+        markers: usize,
+        /// Frames (messages with a timestamp).
+        frames: usize,
+        /// Marker samples in all messages.
+        samples: usize,
+    },
     /// The `peristalsis.trial` metadata record is invalid.
     #[error("{path}: metadata record `peristalsis.trial`: {message}")]
     McapTrialRecord {
@@ -393,6 +428,7 @@ impl IngestError {
             | Self::Sidecar { path, .. }
             | Self::Empty { path }
             | Self::NotUtf8 { path, .. }
+            | Self::NotText { path, .. }
             | Self::NoHeader { path, .. }
             | Self::DuplicateColumn { path, .. }
             | Self::UnpairedCoordinate { path, .. }
@@ -411,6 +447,7 @@ impl IngestError {
             | Self::McapMessage { path, .. }
             | Self::McapNoMarkers { path, .. }
             | Self::McapTrialRecord { path, .. }
+            | Self::McapTrialShape { path, .. }
             | Self::InvalidTable { path, .. }
             | Self::McapWrite { path, .. } => path,
         }

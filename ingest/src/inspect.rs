@@ -79,8 +79,10 @@ pub struct InspectReport {
     pub frame_rate_source: Option<FrameRateSource>,
     /// Markers head first.
     pub markers: Vec<MarkerReport>,
-    /// Points of the export not used as markers.
+    /// Points of the export not used as markers (not in the sidecar's `markers`).
     pub dropped_points: Vec<String>,
+    /// Markers dropped because no frame has both of their coordinates.
+    pub untracked_markers: Vec<String>,
     /// Extra columns (header names without unit).
     pub extras: Vec<String>,
     /// Warnings of reading and loading.
@@ -159,9 +161,12 @@ impl InspectReport {
             dropped_points: raw
                 .points
                 .iter()
-                .filter(|p| !tracks.markers.contains(&p.name))
+                .filter(|p| {
+                    !tracks.markers.contains(&p.name) && !trial.untracked_markers.contains(&p.name)
+                })
                 .map(|p| p.name.clone())
                 .collect(),
+            untracked_markers: trial.untracked_markers.clone(),
             extras: raw.extras.iter().map(|e| e.name.clone()).collect(),
             warnings: trial.warnings.clone(),
         }
@@ -203,7 +208,8 @@ impl fmt::Display for InspectReport {
             SourceFormat::WinAnalyze(d) => {
                 writeln!(
                     f,
-                    "dialect:    separator {}, decimal {}, {}{}, header at line {}{}",
+                    "dialect:    {}, separator {}, decimal {}, {}{}, header at line {}{}",
+                    d.encoding,
                     d.separator,
                     if d.decimal_comma { "comma" } else { "point" },
                     d.line_ending,
@@ -333,7 +339,18 @@ impl fmt::Display for InspectReport {
             )?;
         }
         if !self.dropped_points.is_empty() {
-            writeln!(f, "dropped:    {}", self.dropped_points.join(", "))?;
+            writeln!(
+                f,
+                "dropped:    {} (not in the sidecar's `markers`)",
+                self.dropped_points.join(", ")
+            )?;
+        }
+        if !self.untracked_markers.is_empty() {
+            writeln!(
+                f,
+                "untracked:  {} (no frame with both X and Y; dropped)",
+                self.untracked_markers.join(", ")
+            )?;
         }
         if !self.extras.is_empty() {
             writeln!(f, "extras:     {}", self.extras.join(", "))?;

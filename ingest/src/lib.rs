@@ -11,14 +11,17 @@
 //!   `peristalsis.MarkerFrame` files.
 //! * [`inspect`] summarizes an export for `peristalsis inspect`.
 
+pub mod encoding;
 pub mod error;
 pub mod inspect;
 pub mod load;
 pub mod mcap_io;
 pub mod meta;
+pub mod names;
 pub mod tracks;
 pub mod winanalyze;
 
+pub use encoding::TextEncoding;
 pub use error::IngestError;
 pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
 pub use load::{

@@ -57,6 +57,8 @@ pub struct LoadedTrial {
     pub format: SourceFormat,
     /// Where a damaged MCAP file broke, when `--salvage` kept what came before.
     pub salvaged: Option<String>,
+    /// Markers dropped because no frame has both of their coordinates.
+    pub untracked_markers: Vec<String>,
     /// Everything tolerated or decided automatically (axis flip, dropped points, ...).
     pub warnings: Vec<String>,
     /// The export file.
@@ -189,7 +191,7 @@ pub fn load_mcap(
 pub fn trial_from_export(
     raw: &WinAnalyzeExport,
     source: &Path,
-    meta: TrialMeta,
+    mut meta: TrialMeta,
     meta_source: Option<PathBuf>,
 ) -> Result<LoadedTrial, IngestError> {
     let mut warnings = raw.warnings.clone();
@@ -233,12 +235,27 @@ pub fn trial_from_export(
         }
         None => raw.points.iter().collect(),
     };
+    let (selected, untracked) = drop_untracked(selected, &mut meta);
     if selected.len() < 3 {
+        let mut names = join_names(selected.iter().map(|p| p.name.as_str()));
+        if !untracked.is_empty() {
+            names.push_str(&format!(
+                "; never tracked, so dropped: {}",
+                join_names(untracked.iter().map(String::as_str))
+            ));
+        }
         return Err(IngestError::TooFewMarkers {
             path: path(),
             found: selected.len(),
-            names: join_names(selected.iter().map(|p| p.name.as_str())),
+            names,
         });
+    }
+    if !untracked.is_empty() {
+        warnings.push(format!(
+            "marker(s) never tracked (no frame with both X and Y) were dropped: {}; the \
+             other markers keep their actuators",
+            join_names(untracked.iter().map(String::as_str))
+        ));
     }
 
     // Scale per point.
@@ -496,6 +513,7 @@ pub fn trial_from_export(
         },
         format: SourceFormat::WinAnalyze(raw.dialect.clone()),
         salvaged: None,
+        untracked_markers: untracked,
         warnings,
         source: source.to_path_buf(),
     })
@@ -503,6 +521,55 @@ pub fn trial_from_export(
 
 /// Median of finite values (sorted in place); mean of the two middle values for even
 /// counts.
+/// Splits off the markers that have no frame with both coordinates (a marker the tracker
+/// never found): they carry no information, and one of them must not stop the trial.
+/// The actuator mapping of the others is kept: a `markers` list loses the names, and
+/// `marker_actuators` (explicit, or the default "marker k at actuator k" of the list)
+/// loses their entries. Without a `markers` list such markers sort to the tail (they have
+/// no mean x), so the head-first default mapping of the others does not change.
+fn drop_untracked<'a>(
+    selected: Vec<&'a PointTrack>,
+    meta: &mut TrialMeta,
+) -> (Vec<&'a PointTrack>, Vec<String>) {
+    let tracked = |p: &PointTrack| {
+        p.x.iter()
+            .zip(&p.y)
+            .any(|(x, y)| x.is_some_and(f64::is_finite) && y.is_some_and(f64::is_finite))
+    };
+    if selected.iter().all(|p| tracked(p)) {
+        return (selected, Vec::new());
+    }
+    let keep: Vec<bool> = selected.iter().map(|p| tracked(p)).collect();
+    let untracked: Vec<String> = selected
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| !**k)
+        .map(|(p, _)| p.name.clone())
+        .collect();
+    if let Some(list) = &meta.markers {
+        let actuators: Vec<usize> = match &meta.marker_actuators {
+            Some(a) => a.clone(),
+            None => (0..list.len()).collect(),
+        };
+        let (names, actuators): (Vec<String>, Vec<usize>) = list
+            .iter()
+            .zip(actuators)
+            .filter(|(name, _)| !untracked.contains(name))
+            .map(|(name, a)| (name.clone(), a))
+            .unzip();
+        meta.markers = Some(names);
+        meta.marker_actuators = Some(actuators);
+    } else if let Some(actuators) = &mut meta.marker_actuators {
+        actuators.truncate(actuators.len().saturating_sub(untracked.len()));
+    }
+    let kept = selected
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(p, k)| k.then_some(p))
+        .collect();
+    (kept, untracked)
+}
+
 pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
     values.sort_by(f64::total_cmp);
     let n = values.len();

@@ -73,6 +73,10 @@ const MAGIC_LEN: u64 = 8;
 const READ_BLOCK: usize = 256 * 1024;
 /// Largest chunk the reader decompresses (a corrupt size field must not allocate the moon).
 const MAX_CHUNK_BYTES: usize = 1 << 30;
+/// A marker table (markers x frames) may always have this many cells...
+const MAX_SPARSE_CELLS: usize = 1 << 22;
+/// ... and otherwise at most this many times the samples the messages hold.
+const SPARSE_FACTOR: usize = 64;
 
 /// Settings of [`read_mcap`].
 #[derive(Debug, Clone, Default)]
@@ -201,8 +205,14 @@ pub fn read_mcap_file(path: &Path, options: &McapReadOptions) -> Result<McapExpo
         path: path.to_path_buf(),
         source,
     })?;
-    let bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut export = read_mcap(file, path, options)?;
+    let bytes = file
+        .metadata()
+        .map(|m| m.len())
+        .map_err(|source| IngestError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let mut export = read_mcap(file.take(bytes), bytes, path, options)?;
     export.info.file_bytes = bytes;
     Ok(export)
 }
@@ -684,8 +694,10 @@ impl<'p> Reader<'p> {
             }
             "lz4" => {
                 buffer.reserve(size);
-                let mut decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+                let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
+                // At most one byte more than declared: enough to see that it is too much.
                 decoder
+                    .take(size as u64 + 1)
                     .read_to_end(buffer)
                     .map_err(|e| format!("lz4: {e}"))?;
             }
@@ -755,6 +767,16 @@ impl<'p> Reader<'p> {
                     "the chunk ends in the middle of a record".into(),
                 ));
             };
+            match record_use(opcode) {
+                RecordUse::Parse => {}
+                RecordUse::Index => self.info.indexed = true,
+                RecordUse::Summary => self.info.has_summary = true,
+                RecordUse::Skip => {}
+            }
+            if !matches!(record_use(opcode), RecordUse::Parse) {
+                at = end;
+                continue;
+            }
             let parsed = mcap::parse_record(opcode, data).map_err(|e| {
                 self.broken(
                     pos,
@@ -1039,6 +1061,19 @@ impl<'p> Reader<'p> {
             }
         }
         let n = frames.rows.len();
+        // The table is markers x frames; a file naming a new marker in every message would
+        // make that quadratic in the file size. Real recordings carry (nearly) every marker
+        // in every frame, so the table is refused when it would be far larger than the
+        // samples read.
+        let cells = names.len().saturating_mul(n);
+        if cells > MAX_SPARSE_CELLS.max(SPARSE_FACTOR.saturating_mul(frames.marks.len())) {
+            return Err(IngestError::McapTrialShape {
+                path: self.path.to_path_buf(),
+                markers: names.len(),
+                frames: n,
+                samples: frames.marks.len(),
+            });
+        }
         let ns0 = frames.rows.first().map_or(0, |r| r.ns);
         let relative = frames.rows.last().is_some_and(|r| r.ns >= 1 << 53);
         let time: Vec<f64> = frames
@@ -1089,6 +1124,7 @@ impl<'p> Reader<'p> {
             dialect: Dialect {
                 separator: Separator::Semicolon,
                 decimal_comma: false,
+                encoding: crate::encoding::TextEncoding::Utf8,
                 bom: false,
                 line_ending: LineEnding::Lf,
                 unit,
@@ -1354,17 +1390,61 @@ fn parse_frame_unit(text: &str) -> Option<Unit> {
     }
 }
 
-/// Reads an MCAP stream front to back; `path` names it in errors. See the module
-/// documentation for the schemas and the salvage behaviour.
+/// What the reader does with a record, by opcode, before parsing it.
+enum RecordUse {
+    /// Parse it with the `mcap` crate and use it.
+    Parse,
+    /// Only note that the file has indexes.
+    Index,
+    /// Only note that the file has a summary section.
+    Summary,
+    /// Not needed (attachments, unknown opcodes): skipped unparsed.
+    Skip,
+}
+
+/// Records the reader needs are parsed; the rest are skipped unparsed, so the damage they
+/// may carry cannot reach a parser (the `mcap` crate's attachment parser slices at
+/// `len - 4` unchecked, for one).
+fn record_use(opcode: u8) -> RecordUse {
+    use mcap::records::op;
+    match opcode {
+        op::HEADER
+        | op::FOOTER
+        | op::SCHEMA
+        | op::CHANNEL
+        | op::MESSAGE
+        | op::CHUNK
+        | op::METADATA
+        | op::DATA_END => RecordUse::Parse,
+        op::MESSAGE_INDEX | op::CHUNK_INDEX => RecordUse::Index,
+        op::STATISTICS | op::SUMMARY_OFFSET | op::METADATA_INDEX | op::ATTACHMENT_INDEX => {
+            RecordUse::Summary
+        }
+        _ => RecordUse::Skip,
+    }
+}
+
+/// Reads an MCAP stream of `size_bytes` bytes front to back; `path` names it in errors.
+/// See the module documentation for the schemas and the salvage behaviour.
+///
+/// Every allocation is bounded by what the stream can still hold: a record whose length
+/// field is larger than `size_bytes` is damage (the `mcap` crate would allocate and
+/// zero that many bytes first), chunks decompress to at most their declared size and at
+/// most 1 GiB, and the marker table is refused when it would be far larger than the
+/// samples the file holds.
 pub fn read_mcap<R: Read>(
     mut input: R,
+    size_bytes: u64,
     path: &Path,
     options: &McapReadOptions,
 ) -> Result<McapExport, IngestError> {
     let mut state = Reader::new(path, options);
+    let record_limit = usize::try_from(size_bytes).unwrap_or(usize::MAX);
     let mut reader = LinearReader::new_with_options(
         // Chunks are decompressed and CRC-checked by `Reader::chunk`.
-        LinearReaderOptions::default().with_emit_chunks(true),
+        LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_record_length_limit(record_limit),
     );
     // Offset of the next top-level record: records are opcode (1) + length (8) + body.
     let mut offset = MAGIC_LEN;
@@ -1393,6 +1473,18 @@ pub fn read_mcap<R: Read>(
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 record_no += 1;
                 offset += 9 + data.len() as u64;
+                match record_use(opcode) {
+                    RecordUse::Parse => {}
+                    RecordUse::Index => {
+                        state.info.indexed = true;
+                        continue;
+                    }
+                    RecordUse::Summary => {
+                        state.info.has_summary = true;
+                        continue;
+                    }
+                    RecordUse::Skip => continue,
+                }
                 let result = match mcap::parse_record(opcode, data) {
                     Ok(Record::Chunk { header, data }) => {
                         chunk_no += 1;
@@ -1420,6 +1512,14 @@ pub fn read_mcap<R: Read>(
                         "bad magic bytes; expected an MCAP file starting with \\x89MCAP0\\r\\n"
                             .to_owned()
                     }
+                    mcap::McapError::RecordTooLarge { opcode, len } => format!(
+                        "the length field of a record (opcode {opcode:#04x}) says {len} bytes, \
+                         but the whole file has {size_bytes}; expected a length within the file"
+                    ),
+                    mcap::McapError::ChunkTooLarge(len) => format!(
+                        "the length field of a chunk says {len} bytes, but the whole file has \
+                         {size_bytes}; expected a length within the file"
+                    ),
                     other => other.to_string(),
                 };
                 let at = if offset == MAGIC_LEN && record_no == 0 {

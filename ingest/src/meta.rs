@@ -162,6 +162,19 @@ impl TrialMeta {
             path: path.to_path_buf(),
             message: format!("`{field}`: expected {expected}"),
         };
+        // Not deferred to the merge of layers (the message does not start with a backquote):
+        // the layer that set the id is the one to name.
+        if let Some(id) = &self.trial_id
+            && let Some(problem) = crate::names::path_component_problem(id)
+        {
+            return Err(IngestError::Sidecar {
+                path: path.to_path_buf(),
+                message: format!(
+                    "trial_id {id:?} {problem}; the trial id names the output folder, so it must be {}",
+                    crate::names::NAME_RULE
+                ),
+            });
+        }
         let r = &self.robot;
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(r.rest_length_m) {

@@ -12,7 +12,8 @@
 //!   its frame cell usually empty (`;[s];[mm];[mm]`, `;s;mm;mm`);
 //! * separator `;`, tab or `,` and decimal point or (with `;`/tab) decimal comma, both
 //!   detected; quoted fields; gaps as empty cells, `-` or `NaN`;
-//! * UTF-8 with or without BOM, LF or CRLF, blank lines anywhere.
+//! * UTF-8 with or without BOM, UTF-16 and Windows-1252 (see [`crate::encoding`]), LF or
+//!   CRLF, blank lines anywhere.
 //!
 //! [`read_winanalyze`] returns the raw table in file units ([`WinAnalyzeExport`]);
 //! calibration to metres happens in [`crate::load_trial`]. [`write_winanalyze`] writes any
@@ -29,7 +30,7 @@ use crate::error::IngestError;
 /// How many non-blank lines are searched for the header row.
 pub const HEADER_SEARCH_LINES: usize = 1000;
 
-const BOM: &[u8] = b"\xEF\xBB\xBF";
+use crate::encoding::{TextEncoding, UTF8_BOM};
 
 // ------------------------------------------------------------------------------------------
 // Dialect description
@@ -297,6 +298,8 @@ pub struct Dialect {
     pub separator: Separator,
     /// Whether numbers use a decimal comma (`false` when no cell had a fractional part).
     pub decimal_comma: bool,
+    /// Text encoding, detected (see [`crate::encoding`]).
+    pub encoding: TextEncoding,
     /// Whether the file starts with a UTF-8 byte-order mark.
     pub bom: bool,
     /// Line ending of the first line.
@@ -1410,42 +1413,14 @@ impl RowParser<'_> {
 // The reader
 // ------------------------------------------------------------------------------------------
 
-fn utf8_error(bytes: &[u8], bom: bool, path: &Path, valid_up_to: usize) -> IngestError {
-    let prefix = bytes
-        .get(..valid_up_to)
-        .and_then(|p| std::str::from_utf8(p).ok())
-        .unwrap_or("");
-    let line = prefix.matches('\n').count() + 1;
-    let line_start = prefix.rfind('\n').map_or(0, |i| i + 1);
-    let column = prefix
-        .get(line_start..)
-        .map_or(1, |s| s.chars().count() + 1);
-    let utf16 = bytes.starts_with(b"\xFF\xFE") || bytes.starts_with(b"\xFE\xFF");
-    let hint = if !bom && utf16 {
-        " (this looks like UTF-16; re-save the export as UTF-8)"
-    } else {
-        " (re-save the export as UTF-8, e.g. from Latin-1/Windows-1252)"
-    };
-    IngestError::NotUtf8 {
-        path: path.to_path_buf(),
-        line,
-        column,
-        byte_offset: valid_up_to + if bom { BOM.len() } else { 0 },
-        hint,
-    }
-}
-
 /// Reads a WINanalyze CSV export from memory; `path` is only used in error messages.
 ///
 /// Values stay in file units; see [`crate::load_trial`] for calibration. Errors name the
 /// file, the 1-based line and column, and what was expected. Never panics.
 pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, IngestError> {
-    let (bom, body) = match bytes.strip_prefix(BOM) {
-        Some(rest) => (true, rest),
-        None => (false, bytes),
-    };
-    let text =
-        std::str::from_utf8(body).map_err(|e| utf8_error(body, bom, path, e.valid_up_to()))?;
+    let decoded = crate::encoding::decode(bytes, path)?;
+    let (encoding, bom) = (decoded.encoding, decoded.utf8_bom);
+    let text: &str = &decoded.text;
     if text.bytes().all(|b| b.is_ascii_whitespace()) {
         return Err(IngestError::Empty {
             path: path.to_path_buf(),
@@ -1573,7 +1548,7 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
         break;
     }
 
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = decoded.warning.clone().into_iter().collect();
     let ctx = HeaderContext {
         path,
         header_line,
@@ -1670,6 +1645,7 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
         dialect: Dialect {
             separator: sep,
             decimal_comma,
+            encoding,
             bom,
             line_ending,
             unit,
@@ -1758,7 +1734,11 @@ pub struct WriteOptions {
     pub separator: Separator,
     /// Decimal comma instead of point; ignored (point written) with [`Separator::Comma`].
     pub decimal_comma: bool,
-    /// Start with a UTF-8 byte-order mark.
+    /// Text encoding; UTF-16 is written with its byte-order mark. Characters that
+    /// Windows-1252 cannot hold make [`write_winanalyze_to`] fail (and are written as
+    /// `&#...;` by [`write_winanalyze`], as `encoding_rs` does).
+    pub encoding: TextEncoding,
+    /// Start with a UTF-8 byte-order mark (UTF-8 only).
     pub bom: bool,
     /// Line ending.
     pub line_ending: LineEnding,
@@ -1788,6 +1768,7 @@ impl Default for WriteOptions {
         Self {
             separator: Separator::Semicolon,
             decimal_comma: false,
+            encoding: TextEncoding::Utf8,
             bom: false,
             line_ending: LineEnding::Lf,
             unit_style: UnitStyle::Brackets,
@@ -1810,6 +1791,7 @@ impl WriteOptions {
         Self {
             separator: dialect.separator,
             decimal_comma: dialect.decimal_comma,
+            encoding: dialect.encoding,
             bom: dialect.bom,
             line_ending: dialect.line_ending,
             unit_style: if dialect.unit_row {
@@ -1833,8 +1815,8 @@ pub fn write_winanalyze(export: &WinAnalyzeExport, options: &WriteOptions) -> Ve
     let sep = options.separator.byte();
     let sep_char = char::from(sep);
     let decimal_comma = options.decimal_comma && options.separator.allows_decimal_comma();
-    if options.bom {
-        out.extend_from_slice(BOM);
+    if options.bom && options.encoding == TextEncoding::Utf8 {
+        out.extend_from_slice(UTF8_BOM);
     }
     let meta = &export.dialect.metadata;
     for title in &meta.title {
@@ -1984,7 +1966,30 @@ pub fn write_winanalyze(export: &WinAnalyzeExport, options: &WriteOptions) -> Ve
     for _ in 0..options.trailing_blank_lines {
         out.extend_from_slice(eol);
     }
-    out
+    transcode(out, options.encoding).unwrap_or_else(|(bytes, _)| bytes)
+}
+
+/// UTF-8 output in `encoding`; `Err` holds the output with `&#...;` for the characters
+/// Windows-1252 cannot hold, and the first of them.
+fn transcode(utf8: Vec<u8>, encoding: TextEncoding) -> Result<Vec<u8>, (Vec<u8>, char)> {
+    if encoding == TextEncoding::Utf8 {
+        return Ok(utf8);
+    }
+    let text = String::from_utf8(utf8).unwrap_or_else(|e| {
+        // The writer only concatenates `str`s, so this cannot happen; keep the bytes readable.
+        String::from_utf8_lossy(e.as_bytes()).into_owned()
+    });
+    match encoding.encode(&text) {
+        Some(bytes) => Ok(bytes),
+        None => {
+            let bad = text
+                .chars()
+                .find(|c| TextEncoding::Windows1252.encode(&c.to_string()).is_none())
+                .unwrap_or('?');
+            let (bytes, _, _) = encoding_rs::WINDOWS_1252.encode(&text);
+            Err((bytes.into_owned(), bad))
+        }
+    }
 }
 
 /// [`write_winanalyze`] into any writer.
@@ -1993,7 +1998,20 @@ pub fn write_winanalyze_to<W: Write>(
     export: &WinAnalyzeExport,
     options: &WriteOptions,
 ) -> std::io::Result<()> {
-    writer.write_all(&write_winanalyze(export, options))
+    let utf8 = write_winanalyze(
+        export,
+        &WriteOptions {
+            encoding: TextEncoding::Utf8,
+            ..options.clone()
+        },
+    );
+    let bytes = transcode(utf8, options.encoding).map_err(|(_, c)| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("`{c}` cannot be written in {}", options.encoding),
+        )
+    })?;
+    writer.write_all(&bytes)
 }
 
 #[cfg(test)]

@@ -372,6 +372,16 @@ fn analyze_one(
         )?
     };
     let id = trial.tracks.trial.clone();
+    // A sidecar's or record's `trial_id` was checked when it was read; without one the id
+    // is the key, the export's path below the archive, and a file name can hold anything.
+    if let Some(problem) = peristalsis_ingest::names::path_component_problem(&id) {
+        return Err(PipelineError::Usage(format!(
+            "{}: the trial key {id:?} (its path below the archive) {problem}; rename the file \
+             or set `trial_id` in its sidecar to {}",
+            input.export.display(),
+            peristalsis_ingest::names::NAME_RULE
+        )));
+    }
     // Two trials must not share an output folder (a sidecar's `trial_id` may repeat).
     if let Ok(mut claimed) = claims.lock() {
         if let Some(other) = claimed.get(&id).filter(|k| **k != input.key) {

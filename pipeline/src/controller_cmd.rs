@@ -777,6 +777,7 @@ fn loaded_trial(
             generator: "controller".into(),
         },
         salvaged: None,
+        untracked_markers: Vec::new(),
         warnings: Vec::new(),
         source: out.join(id).join("states.parquet"),
     }

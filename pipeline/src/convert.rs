@@ -114,6 +114,7 @@ fn table_from_tracks(tracks: &Tracks) -> WinAnalyzeExport {
         dialect: Dialect {
             separator: Separator::Semicolon,
             decimal_comma: false,
+            encoding: peristalsis_ingest::TextEncoding::Utf8,
             bom: false,
             line_ending: LineEnding::Lf,
             unit: Some(Unit::M),

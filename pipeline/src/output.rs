@@ -88,6 +88,16 @@ pub fn write_trial_dir(
     name: &str,
     fill: impl FnOnce(&Path) -> Result<(), PipelineError>,
 ) -> Result<PathBuf, PipelineError> {
+    // The name comes from file content (a sidecar's `trial_id`, an MCAP record, a run's
+    // JSON): it must stay one component inside `out_dir`, for the rename and the
+    // replace-and-delete below alike. Checked before anything is created.
+    if let Some(problem) = peristalsis_ingest::names::path_component_problem(name) {
+        return Err(PipelineError::Usage(format!(
+            "{}: output folder name {name:?} {problem}; expected {}",
+            out_dir.display(),
+            peristalsis_ingest::names::NAME_RULE
+        )));
+    }
     let created_out = !out_dir.exists();
     std::fs::create_dir_all(out_dir).map_err(|e| io_err(out_dir, e))?;
     let cleanup_out = || {

@@ -229,6 +229,7 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
             generator: "simulation".into(),
         },
         salvaged: None,
+        untracked_markers: Vec::new(),
         warnings: vec![format!(
             "simulated run: feet analyzed from t = {:.3} s (settling time) to {:.3} s",
             run.time_s.get(i0).copied().unwrap_or(0.0),

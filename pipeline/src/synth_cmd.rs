@@ -382,6 +382,7 @@ pub fn to_export(trial: &SynthTrial, layout: &ExportLayout) -> WinAnalyzeExport 
         dialect: Dialect {
             separator: Separator::Semicolon,
             decimal_comma: false,
+            encoding: peristalsis_ingest::TextEncoding::Utf8,
             bom: false,
             line_ending: LineEnding::Lf,
             unit: Some(layout.unit),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use peristalsis_ingest::{
     Dialect, ExtraColumn, ExtraKind, GapToken, LineEnding, Metadata, NameStyle, PointTrack,
-    Separator, TimeColumn, TimeUnit, Unit, UnitStyle, WinAnalyzeExport, WriteOptions,
+    Separator, TextEncoding, TimeColumn, TimeUnit, Unit, UnitStyle, WinAnalyzeExport, WriteOptions,
 };
 use proptest::prelude::*;
 
@@ -23,6 +23,7 @@ pub fn blank_dialect(metadata: Metadata) -> Dialect {
     Dialect {
         separator: Separator::Semicolon,
         decimal_comma: false,
+        encoding: peristalsis_ingest::TextEncoding::Utf8,
         bom: false,
         line_ending: LineEnding::Lf,
         unit: None,
@@ -137,7 +138,18 @@ fn metadata(decimal_comma: bool, unit_pair: Option<Unit>) -> impl Strategy<Value
 
 fn options() -> impl Strategy<Value = WriteOptions> {
     (
-        (separator(), any::<bool>(), any::<bool>(), any::<bool>()),
+        (
+            separator(),
+            any::<bool>(),
+            any::<bool>(),
+            any::<bool>(),
+            prop_oneof![
+                6 => Just(TextEncoding::Utf8),
+                1 => Just(TextEncoding::Utf16Le),
+                1 => Just(TextEncoding::Utf16Be),
+                2 => Just(TextEncoding::Windows1252),
+            ],
+        ),
         (
             prop_oneof![
                 Just(UnitStyle::Brackets),
@@ -175,14 +187,15 @@ fn options() -> impl Strategy<Value = WriteOptions> {
     )
         .prop_map(
             |(
-                (separator, decimal_comma, bom, crlf),
+                (separator, decimal_comma, bom, crlf, encoding),
                 (unit_style, name_style, lowercase_axis),
                 (time_label, frame_label),
                 (quote_header, gap, trailing_separator, trailing_blank_lines),
             )| WriteOptions {
                 separator,
                 decimal_comma: decimal_comma && separator.allows_decimal_comma(),
-                bom,
+                encoding,
+                bom: bom && encoding == TextEncoding::Utf8,
                 line_ending: if crlf {
                     LineEnding::CrLf
                 } else {

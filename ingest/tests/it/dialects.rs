@@ -5,7 +5,8 @@
 use std::path::Path;
 
 use peristalsis_ingest::{
-    ExtraKind, LineEnding, Separator, TimeUnit, Unit, WinAnalyzeExport, read_winanalyze,
+    ExtraKind, LineEnding, Separator, TextEncoding, TimeUnit, Unit, WinAnalyzeExport,
+    read_winanalyze,
 };
 
 fn read(text: impl AsRef<[u8]>) -> WinAnalyzeExport {
@@ -13,6 +14,67 @@ fn read(text: impl AsRef<[u8]>) -> WinAnalyzeExport {
         Ok(e) => e,
         Err(e) => panic!("{e}"),
     }
+}
+
+/// A German export as WINanalyze writes it on Windows ("ANSI" or "Unicode").
+const GERMAN: &str = "Projekt: Größenversuch\r\n\
+                      Einheit: mm\r\n\
+                      Bild;Zeit [s];Kopf X;Kopf Y;Fuß X;Fuß Y;Schwanz X;Schwanz Y\r\n\
+                      1;0,00;310,5;12,25;165,0;12,0;20,5;11,5\r\n\
+                      2;0,01;311,5;12,5;166;12,5;21,25;11,75\r\n";
+
+// Guards issue 13 item 2: Windows-1252 and UTF-16 exports read like their UTF-8 twin,
+// with a warning naming the encoding.
+#[test]
+fn windows_encodings_read_like_utf8() {
+    let utf8 = read(GERMAN);
+    assert_eq!(utf8.dialect.encoding, TextEncoding::Utf8);
+    assert!(utf8.warnings.is_empty(), "{:?}", utf8.warnings);
+    let utf16le = TextEncoding::Utf16Le.encode(GERMAN).unwrap();
+    let cases = [
+        (
+            TextEncoding::Windows1252,
+            TextEncoding::Windows1252.encode(GERMAN).unwrap(),
+            "Windows-1252",
+        ),
+        (
+            TextEncoding::Utf16Le,
+            utf16le.clone(),
+            "UTF-16LE (byte-order mark)",
+        ),
+        (
+            TextEncoding::Utf16Be,
+            TextEncoding::Utf16Be.encode(GERMAN).unwrap(),
+            "UTF-16BE (byte-order mark)",
+        ),
+        (
+            TextEncoding::Utf16Le,
+            utf16le[2..].to_vec(),
+            "UTF-16LE (no byte-order mark",
+        ),
+    ];
+    for (encoding, bytes, warning) in cases {
+        let e = read(&bytes);
+        assert_eq!(e.dialect.encoding, encoding, "{warning}");
+        assert!(!e.dialect.bom);
+        assert_eq!(e.dialect.metadata, utf8.dialect.metadata, "{warning}");
+        assert_eq!(e.dialect.metadata.project(), Some("Größenversuch"));
+        assert_eq!(e.points, utf8.points, "{warning}");
+        assert_eq!(e.time, utf8.time, "{warning}");
+        assert_eq!(e.dialect.header, utf8.dialect.header);
+        assert!(
+            e.warnings.iter().any(|w| w.contains(warning)),
+            "{warning}: {:?}",
+            e.warnings
+        );
+    }
+    // The Windows-1252 warning says where the file stopped being UTF-8: `ö` of line 1.
+    let e = read(TextEncoding::Windows1252.encode(GERMAN).unwrap());
+    assert!(
+        e.warnings[0].contains("byte 0xF6 at line 1, column 12, byte offset 11"),
+        "{:?}",
+        e.warnings
+    );
 }
 
 #[test]

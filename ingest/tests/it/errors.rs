@@ -50,26 +50,66 @@ fn empty_file() {
 }
 
 #[test]
-fn not_utf8() {
-    let e = read_err(b"Time;A X;A Y\n1;\xff;2\n");
+fn invalid_utf8_after_a_utf8_bom() {
+    // The mark says UTF-8, so no other encoding is tried. Column counts characters, not
+    // the BOM; the byte offset counts it.
+    let e = read_err(b"\xEF\xBB\xBFZeit;K\xf6pf X\n");
     assert!(
         matches!(
             e,
             IngestError::NotUtf8 {
-                line: 2,
-                column: 3,
-                byte_offset: 15,
+                line: 1,
+                column: 7,
+                byte_offset: 9,
                 ..
             }
         ),
         "{e:?}"
     );
-    assert_mentions(&e, &[&format!("{PATH}:2:3"), "expected UTF-8"]);
-    let e = read_err(b"\xFF\xFET\x00i\x00m\x00e\x00");
-    assert_mentions(&e, &[&format!("{PATH}:1:1"), "expected UTF-8", "UTF-16"]);
-    // Latin-1 umlaut after a BOM: column counts characters, not the BOM.
-    let e = read_err(b"\xEF\xBB\xBFZeit;K\xf6pf X\n");
-    assert_mentions(&e, &[&format!("{PATH}:1:7"), "Latin-1"]);
+    assert_mentions(
+        &e,
+        &[&format!("{PATH}:1:7"), "byte-order mark", "Windows-1252"],
+    );
+}
+
+#[test]
+fn binary_file_is_not_text() {
+    // Not UTF-8, so Windows-1252 would be next, but a NUL byte is no text in any encoding.
+    let e = read_err(b"Time;A X;A Y\n1;\xff\x00;2\n");
+    assert!(
+        matches!(
+            e,
+            IngestError::NotText {
+                line: 2,
+                column: 4,
+                byte_offset: 16,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_mentions(
+        &e,
+        &[&format!("{PATH}:2:4"), "U+0000", "expected a text export"],
+    );
+    // An unpaired surrogate in UTF-16LE (after the BOM and `A;`).
+    let e = read_err(b"\xFF\xFEA\x00;\x00\x00\xD8x\x00");
+    assert!(
+        matches!(
+            e,
+            IngestError::NotText {
+                line: 1,
+                column: 3,
+                byte_offset: 6,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_mentions(&e, &["surrogate", "UTF-16LE"]);
+    // Odd length: the last byte of a truncated UTF-16 file.
+    let e = read_err(b"\xFE\xFF\x00A\x00");
+    assert_mentions(&e, &["byte offset 4", "truncated"]);
 }
 
 #[test]

@@ -6,6 +6,7 @@ mod errors;
 mod fuzz;
 mod load;
 mod mcap_files;
+mod mcap_fuzz;
 mod roundtrip;
 mod sidecar;
 mod throughput;

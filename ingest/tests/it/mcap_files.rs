@@ -30,7 +30,7 @@ fn default_fixture() -> PathBuf {
 }
 
 /// Every layout the writer offers.
-fn layouts() -> Vec<(&'static str, McapWriteOptions)> {
+pub(crate) fn layouts() -> Vec<(&'static str, McapWriteOptions)> {
     let small = 16 * 1024;
     vec![
         (
@@ -67,7 +67,7 @@ fn layouts() -> Vec<(&'static str, McapWriteOptions)> {
     ]
 }
 
-fn to_bytes(
+pub(crate) fn to_bytes(
     table: &WinAnalyzeExport,
     record: Option<&BTreeMap<String, String>>,
     options: &McapWriteOptions,
@@ -84,8 +84,11 @@ fn to_bytes(
     .into_inner()
 }
 
-fn read_bytes(bytes: &[u8], options: &McapReadOptions) -> Result<mcap_io::McapExport, IngestError> {
-    read_mcap(bytes, Path::new("mem.mcap"), options)
+pub(crate) fn read_bytes(
+    bytes: &[u8],
+    options: &McapReadOptions,
+) -> Result<mcap_io::McapExport, IngestError> {
+    read_mcap(bytes, bytes.len() as u64, Path::new("mem.mcap"), options)
 }
 
 fn sidecar_record(path: &Path) -> BTreeMap<String, String> {
@@ -199,7 +202,7 @@ fn trial_record_values() {
     assert!(err.to_string().contains("peristalsis.trial"), "{err}");
 }
 
-fn small_table(rows: usize) -> WinAnalyzeExport {
+pub(crate) fn small_table(rows: usize) -> WinAnalyzeExport {
     let names = ["head", "mid", "tail"];
     WinAnalyzeExport {
         dialect: blank_dialect(Default::default()),
@@ -478,7 +481,7 @@ struct Expected {
     y: Vec<Vec<Option<f64>>>,
 }
 
-fn python_fixture(name: &str) -> PathBuf {
+pub(crate) fn python_fixture(name: &str) -> PathBuf {
     workspace_root().join("fixtures/mcap-python").join(name)
 }
 

@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use peristalsis_ingest::{
-    AxisSign, Calibration, LineEnding, TrialMeta, Unit, UnitStyle, WinAnalyzeExport,
-    read_winanalyze, trial_from_export, write_winanalyze,
+    AxisSign, Calibration, IngestError, LineEnding, PointTrack, TextEncoding, TrialMeta, Unit,
+    UnitStyle, WinAnalyzeExport, read_winanalyze, trial_from_export, write_winanalyze,
 };
 use proptest::prelude::*;
 
@@ -53,6 +53,13 @@ fn check_roundtrip(case: &Case) -> Result<(), TestCaseError> {
     let d = &read.dialect;
     prop_assert_eq!(d.separator, options.separator);
     prop_assert_eq!(d.bom, options.bom);
+    // Windows-1252 text without a byte above 0x7F is ASCII, which is UTF-8.
+    let expected_encoding = if options.encoding == TextEncoding::Windows1252 && bytes.is_ascii() {
+        TextEncoding::Utf8
+    } else {
+        options.encoding
+    };
+    prop_assert_eq!(d.encoding, expected_encoding);
     prop_assert_eq!(d.line_ending, options.line_ending);
     prop_assert_eq!(
         d.decimal_comma,
@@ -133,6 +140,7 @@ proptest! {
         prop_assert_eq!(first.dialect.separator, again.dialect.separator);
         prop_assert_eq!(first.dialect.line_ending, again.dialect.line_ending);
         prop_assert_eq!(first.dialect.bom, again.dialect.bom);
+        prop_assert_eq!(first.dialect.encoding, again.dialect.encoding);
     }
 
     /// Calibration follows `x_m = x_sign * (x - origin_x) * metres_per_unit` exactly, the
@@ -161,14 +169,31 @@ proptest! {
             },
             ..TrialMeta::default()
         };
-        let loaded = trial_from_export(export, Path::new("dir/trial-7.csv"), meta, None).unwrap();
+        // A point without any frame holding both coordinates is dropped (issue 13 item 6).
+        let tracked: Vec<&PointTrack> = export
+            .points
+            .iter()
+            .filter(|p| p.x.iter().zip(&p.y).any(|(x, y)| x.is_some() && y.is_some()))
+            .collect();
+        let loaded = match trial_from_export(export, Path::new("dir/trial-7.csv"), meta, None) {
+            Err(IngestError::TooFewMarkers { found, .. }) if tracked.len() < 3 => {
+                prop_assert_eq!(found, tracked.len());
+                return Ok(());
+            }
+            other => other.unwrap(),
+        };
         let t = &loaded.tracks;
         prop_assert_eq!(&t.trial, "trial-7");
-        prop_assert_eq!(t.n_markers(), export.points.len());
+        prop_assert_eq!(t.n_markers(), tracked.len());
+        let dropped = export.points.len() - tracked.len();
+        prop_assert_eq!(
+            loaded.warnings.iter().any(|w| w.contains("never tracked")),
+            dropped > 0
+        );
         prop_assert_eq!(t.n_frames(), export.n_rows());
         prop_assert_eq!(t.time_s.first().copied(), Some(0.0));
         prop_assert!(t.time_s.windows(2).all(|w| w[1] > w[0]));
-        let uniform = export.points.iter().all(|p| p.unit == export.points[0].unit);
+        let uniform = tracked.iter().all(|p| p.unit == tracked[0].unit);
         let scale_of = |u: Option<Unit>| match (u.and_then(Unit::metres_per_unit), scale) {
             (Some(own), Some(given)) => if uniform { given } else { own },
             (Some(own), None) => own,
@@ -180,7 +205,7 @@ proptest! {
             AxisSign::Plus => 1.0,
             AxisSign::Minus => -1.0,
             AxisSign::Auto => {
-                let mut net: Vec<f64> = export.points.iter().filter_map(|p| {
+                let mut net: Vec<f64> = tracked.iter().filter_map(|p| {
                     let s = scale_of(p.unit);
                     let xs: Vec<f64> = p.x.iter().flatten().map(|v| (v - origin.0) * s).collect();
                     Some(xs.last()? - xs.first()?)

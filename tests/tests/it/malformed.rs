@@ -47,7 +47,14 @@ const CORPUS: &[(&str, &[&str])] = &[
         "unknown_sidecar_key.csv",
         &["unknown_sidecar_key.toml", "motor_rmp"],
     ),
-    ("not_utf8.csv", &["not_utf8.csv:2:", "UTF-8"]),
+    (
+        "bom_not_utf8.csv",
+        &["bom_not_utf8.csv:2:12", "invalid UTF-8", "byte-order mark"],
+    ),
+    (
+        "binary.csv",
+        &["binary.csv:2:13", "U+0000", "expected a text export"],
+    ),
     ("no_data_rows.csv", &["no_data_rows.csv", "no data rows"]),
 ];
 
