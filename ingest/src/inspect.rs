@@ -47,6 +47,8 @@ pub struct MarkerReport {
     pub gap_frames: usize,
     /// Longest run of consecutive gap frames.
     pub longest_gap_frames: usize,
+    /// Samples screened out as glitches (counted in `gap_frames`).
+    pub glitches: usize,
     /// Mean calibrated x, metres (`None` if no x at all).
     pub mean_x_m: Option<f64>,
 }
@@ -83,6 +85,8 @@ pub struct InspectReport {
     pub dropped_points: Vec<String>,
     /// Markers dropped because no frame has both of their coordinates.
     pub untracked_markers: Vec<String>,
+    /// Glitches screened out.
+    pub screening: crate::screen::ScreenReport,
     /// Extra columns (header names without unit).
     pub extras: Vec<String>,
     /// Warnings of reading and loading.
@@ -122,6 +126,12 @@ impl InspectReport {
                     valid_frames: tracks.n_frames() - gap_frames,
                     gap_frames,
                     longest_gap_frames,
+                    glitches: trial
+                        .screening
+                        .per_marker
+                        .iter()
+                        .find(|(m, _)| m == name)
+                        .map_or(0, |(_, n)| *n),
                     mean_x_m: mean(x.iter().flatten().copied()),
                 }
             })
@@ -167,6 +177,7 @@ impl InspectReport {
                 .map(|p| p.name.clone())
                 .collect(),
             untracked_markers: trial.untracked_markers.clone(),
+            screening: trial.screening.clone(),
             extras: raw.extras.iter().map(|e| e.name.clone()).collect(),
             warnings: trial.warnings.clone(),
         }
@@ -322,18 +333,19 @@ impl fmt::Display for InspectReport {
             .max(4);
         writeln!(
             f,
-            "  {:<width$}  unit  valid  gaps  longest gap  mean x [m]",
+            "  {:<width$}  unit  valid  gaps  longest gap  glitches  mean x [m]",
             "name"
         )?;
         for m in &self.markers {
             writeln!(
                 f,
-                "  {:<width$}  {:<4}  {:>5}  {:>4}  {:>11}  {}",
+                "  {:<width$}  {:<4}  {:>5}  {:>4}  {:>11}  {:>8}  {}",
                 m.name,
                 m.unit.map_or("-", Unit::as_str),
                 m.valid_frames,
                 m.gap_frames,
                 m.longest_gap_frames,
+                m.glitches,
                 m.mean_x_m
                     .map_or_else(|| "-".to_owned(), |x| format!("{x:.4}")),
             )?;
@@ -352,6 +364,27 @@ impl fmt::Display for InspectReport {
                 self.untracked_markers.join(", ")
             )?;
         }
+        writeln!(
+            f,
+            "glitches:   {}",
+            match self.screening.samples {
+                0 => format!(
+                    "none (no marker jumped {} mm or more away and back)",
+                    crate::screen::ScreenOptions::default().min_jump_m * 1e3
+                ),
+                n => format!(
+                    "{n} sample(s) turned into gaps{}",
+                    self.screening
+                        .swaps
+                        .iter()
+                        .map(|s| format!(
+                            "; `{}` and `{}` swapped in {} frame(s)",
+                            s.markers.0, s.markers.1, s.frames
+                        ))
+                        .collect::<String>()
+                ),
+            }
+        )?;
         if !self.extras.is_empty() {
             writeln!(f, "extras:     {}", self.extras.join(", "))?;
         }

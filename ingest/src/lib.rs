@@ -18,6 +18,7 @@ pub mod load;
 pub mod mcap_io;
 pub mod meta;
 pub mod names;
+pub mod screen;
 pub mod tracks;
 pub mod winanalyze;
 

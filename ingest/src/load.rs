@@ -7,6 +7,7 @@ use crate::mcap_io::{
     MarkerSchema, McapExport, McapInfo, McapReadOptions, is_mcap_file, read_mcap_file,
 };
 use crate::meta::{AxisSign, TrialMeta};
+use crate::screen::{ScreenOptions, ScreenReport, screen_columns};
 use crate::tracks::Tracks;
 use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
 
@@ -59,6 +60,8 @@ pub struct LoadedTrial {
     pub salvaged: Option<String>,
     /// Markers dropped because no frame has both of their coordinates.
     pub untracked_markers: Vec<String>,
+    /// Glitched samples turned into gaps ([`crate::screen`]).
+    pub screening: ScreenReport,
     /// Everything tolerated or decided automatically (axis flip, dropped points, ...).
     pub warnings: Vec<String>,
     /// The export file.
@@ -235,6 +238,9 @@ pub fn trial_from_export(
         }
         None => raw.points.iter().collect(),
     };
+    // Column order of every selected point, untracked ones included: without a `markers`
+    // list it is the only record of where an untracked marker sat on the body.
+    let column_order: Vec<String> = selected.iter().map(|p| p.name.clone()).collect();
     let (selected, untracked) = drop_untracked(selected, &mut meta);
     if selected.len() < 3 {
         let mut names = join_names(selected.iter().map(|p| p.name.as_str()));
@@ -336,6 +342,10 @@ pub fn trial_from_export(
         x_m.push(column(&p.x, cal.origin_x, 1.0));
         y_m.push(column(&p.y, cal.origin_y, cal.y_sign));
     }
+    // Before the axis sign and the head-to-tail order: both use single samples (first,
+    // last, mean) that one garbage number would decide.
+    let names: Vec<String> = selected.iter().map(|p| p.name.clone()).collect();
+    let screening = screen_columns(&names, &mut x_m, &mut y_m, &ScreenOptions::default());
     let x_sign = match cal.x_sign {
         AxisSign::Plus => 1.0,
         AxisSign::Minus => -1.0,
@@ -402,6 +412,22 @@ pub fn trial_from_export(
         .iter()
         .filter_map(|&i| selected.get(i).map(|p| p.name.clone()))
         .collect();
+    if meta.markers.is_none() && !untracked.is_empty() {
+        match body_slots(&markers, &column_order) {
+            Some(slots) => {
+                meta.marker_actuators = Some(match &meta.marker_actuators {
+                    Some(list) => slots.iter().filter_map(|&s| list.get(s).copied()).collect(),
+                    None => slots,
+                });
+            }
+            None => warnings.push(format!(
+                "the markers' head-to-tail order does not follow the export's column order, \
+                 so the actuators of the markers after the untracked {} are not known; list \
+                 `markers` (and `marker_actuators`) in the sidecar",
+                join_names(untracked.iter().map(String::as_str))
+            )),
+        }
+    }
     let mut x_sorted = Vec::with_capacity(order.len());
     let mut y_sorted = Vec::with_capacity(order.len());
     for &i in &order {
@@ -494,6 +520,9 @@ pub fn trial_from_export(
         }
     }
 
+    if let Some(warning) = screening.warning(|row| time_s.get(row).copied()) {
+        warnings.push(warning);
+    }
     let trial = meta.trial_id.clone().unwrap_or_else(|| {
         source
             .file_stem()
@@ -514,6 +543,7 @@ pub fn trial_from_export(
         format: SourceFormat::WinAnalyze(raw.dialect.clone()),
         salvaged: None,
         untracked_markers: untracked,
+        screening,
         warnings,
         source: source.to_path_buf(),
     })
@@ -525,8 +555,8 @@ pub fn trial_from_export(
 /// never found): they carry no information, and one of them must not stop the trial.
 /// The actuator mapping of the others is kept: a `markers` list loses the names, and
 /// `marker_actuators` (explicit, or the default "marker k at actuator k" of the list)
-/// loses their entries. Without a `markers` list such markers sort to the tail (they have
-/// no mean x), so the head-first default mapping of the others does not change.
+/// loses their entries. Without a `markers` list, [`body_slots`] places the others after
+/// ordering.
 fn drop_untracked<'a>(
     selected: Vec<&'a PointTrack>,
     meta: &mut TrialMeta,
@@ -559,8 +589,6 @@ fn drop_untracked<'a>(
             .unzip();
         meta.markers = Some(names);
         meta.marker_actuators = Some(actuators);
-    } else if let Some(actuators) = &mut meta.marker_actuators {
-        actuators.truncate(actuators.len().saturating_sub(untracked.len()));
     }
     let kept = selected
         .into_iter()
@@ -568,6 +596,24 @@ fn drop_untracked<'a>(
         .filter_map(|(p, k)| k.then_some(p))
         .collect();
     (kept, untracked)
+}
+
+/// Without a `markers` list: the slot on the body (0 = head) of each marker of the
+/// head-to-tail order `markers`, counting the untracked ones too, read off the export's
+/// column order when the tracked markers follow it (either way round). `None` when they
+/// do not, so no slot can be inferred.
+fn body_slots(markers: &[String], column_order: &[String]) -> Option<Vec<usize>> {
+    let ranks: Vec<usize> = markers
+        .iter()
+        .map(|m| column_order.iter().position(|c| c == m))
+        .collect::<Option<_>>()?;
+    if ranks.windows(2).all(|w| w[0] < w[1]) {
+        Some(ranks)
+    } else if ranks.windows(2).all(|w| w[0] > w[1]) {
+        Some(ranks.iter().map(|r| column_order.len() - 1 - r).collect())
+    } else {
+        None
+    }
 }
 
 pub(crate) fn median(values: &mut [f64]) -> Option<f64> {

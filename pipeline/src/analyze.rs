@@ -241,7 +241,9 @@ impl Analysis {
                     variant: f.variant.name().into(),
                     failure: match &f.status {
                         fit::FitStatus::Converged => None,
-                        fit::FitStatus::NotConverged(r) => Some(r.clone()),
+                        fit::FitStatus::NotConverged(r) | fit::FitStatus::Rejected(r) => {
+                            Some(r.clone())
+                        }
                     },
                     q_strain: (f.variant != Variant::Slip)
                         .then(|| est(f.params.q_strain, f.std_errors.q_strain))
@@ -301,11 +303,17 @@ impl Analysis {
         let mut w = self.trial.warnings.clone();
         w.extend(self.derived.warnings.iter().cloned());
         for f in &self.fits {
-            if let fit::FitStatus::NotConverged(reason) = &f.status {
-                w.push(format!(
+            match &f.status {
+                fit::FitStatus::NotConverged(reason) => w.push(format!(
                     "fit `{}` did not converge: {reason}",
                     f.variant.name()
-                ));
+                )),
+                fit::FitStatus::Rejected(reason) => w.push(format!(
+                    "fit `{}` converged to a result that is not physical, so it is not \
+                     reported: {reason}",
+                    f.variant.name()
+                )),
+                fit::FitStatus::Converged => {}
             }
         }
         w
@@ -320,6 +328,12 @@ impl Analysis {
             let record = match &f.status {
                 fit::FitStatus::NotConverged(reason) => json!({
                     "status": "not_converged",
+                    "reason": reason,
+                    "iterations": f.iterations,
+                    "evaluations": f.evaluations,
+                }),
+                fit::FitStatus::Rejected(reason) => json!({
+                    "status": "rejected",
                     "reason": reason,
                     "iterations": f.iterations,
                     "evaluations": f.evaluations,

@@ -778,6 +778,7 @@ fn loaded_trial(
         },
         salvaged: None,
         untracked_markers: Vec::new(),
+        screening: Default::default(),
         warnings: Vec::new(),
         source: out.join(id).join("states.parquet"),
     }

@@ -7,6 +7,10 @@ use peristalsis_models::analytic::StrainWave;
 use peristalsis_models::signal::{self, UniformSeries};
 use serde::Serialize;
 
+/// Fastest mean speed accepted as real, m/s: 60 m/min, about 180 body lengths per minute
+/// of the Table 1 robot (0.33 m), far beyond what a peristaltic robot can do.
+pub const MAX_PLAUSIBLE_SPEED_MPS: f64 = 1.0;
+
 /// Settings of the derive stage. Defaults are documented in the README.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeriveOptions {
@@ -440,6 +444,15 @@ pub fn derive(
         }
     }
     let mean_speed_mps = signal::finite_mean(&slopes);
+    // A speed no worm robot reaches is damaged input the glitch screening did not catch
+    // (e.g. a constant offset in one marker's track); reporting it would be a lie.
+    if !(mean_speed_mps.abs() <= MAX_PLAUSIBLE_SPEED_MPS) {
+        return Err(DeriveError::Insufficient(format!(
+            "the mean forward speed comes out as {mean_speed_mps:.6e} m/s, beyond the \
+             {MAX_PLAUSIBLE_SPEED_MPS} m/s any peristaltic robot reaches: check the tracks \
+             (`peristalsis inspect` lists gaps and glitches) and the calibration"
+        )));
+    }
     if mean_speed_mps < 0.0 {
         warnings.push(
             "the robot moves backwards (negative mean speed): check calibration.x_sign".into(),

@@ -230,6 +230,7 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
         },
         salvaged: None,
         untracked_markers: Vec::new(),
+        screening: Default::default(),
         warnings: vec![format!(
             "simulated run: feet analyzed from t = {:.3} s (settling time) to {:.3} s",
             run.time_s.get(i0).copied().unwrap_or(0.0),

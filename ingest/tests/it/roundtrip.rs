@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use peristalsis_ingest::screen::{ScreenOptions, screen_columns};
 use peristalsis_ingest::{
     AxisSign, Calibration, IngestError, LineEnding, PointTrack, TextEncoding, TrialMeta, Unit,
     UnitStyle, WinAnalyzeExport, read_winanalyze, trial_from_export, write_winanalyze,
@@ -200,14 +201,27 @@ proptest! {
             (None, Some(given)) => given,
             (None, None) => unreachable!(),
         };
+        // Calibrated with x sign +1, then glitch-screened (the rule is symmetric in the
+        // sign, and the loader screens before it detects the sign).
+        let y_sign = if y_flip { -1.0 } else { 1.0 };
+        let names: Vec<String> = tracked.iter().map(|p| p.name.clone()).collect();
+        let mut want_x: Vec<Vec<Option<f64>>> = tracked.iter().map(|p| {
+            let s = scale_of(p.unit);
+            p.x.iter().map(|v| v.map(|v| (v - origin.0) * s)).collect()
+        }).collect();
+        let mut want_y: Vec<Vec<Option<f64>>> = tracked.iter().map(|p| {
+            let s = scale_of(p.unit);
+            p.y.iter().map(|v| v.map(|v| y_sign * (v - origin.1) * s)).collect()
+        }).collect();
+        let screened = screen_columns(&names, &mut want_x, &mut want_y, &ScreenOptions::default());
+        prop_assert_eq!(&screened, &loaded.screening);
         // Expected sign.
         let sign = match x_sign {
             AxisSign::Plus => 1.0,
             AxisSign::Minus => -1.0,
             AxisSign::Auto => {
-                let mut net: Vec<f64> = tracked.iter().filter_map(|p| {
-                    let s = scale_of(p.unit);
-                    let xs: Vec<f64> = p.x.iter().flatten().map(|v| (v - origin.0) * s).collect();
+                let mut net: Vec<f64> = want_x.iter().filter_map(|xs| {
+                    let xs: Vec<f64> = xs.iter().flatten().copied().collect();
                     Some(xs.last()? - xs.first()?)
                 }).collect();
                 net.sort_by(f64::total_cmp);
@@ -224,14 +238,11 @@ proptest! {
             let flipped = loaded.warnings.iter().any(|w| w.contains("flipped"));
             prop_assert_eq!(sign < 0.0, flipped);
         }
-        let y_sign = if y_flip { -1.0 } else { 1.0 };
         for (m, name) in t.markers.iter().enumerate() {
-            let p = export.point(name).unwrap();
-            let s = scale_of(p.unit);
-            let want_x: Vec<Option<u64>> = p.x.iter().map(|v| v.map(|v| (sign * (v - origin.0) * s).to_bits())).collect();
-            let want_y: Vec<Option<u64>> = p.y.iter().map(|v| v.map(|v| (y_sign * (v - origin.1) * s).to_bits())).collect();
-            prop_assert_eq!(bits(&t.x_m[m]), want_x, "x_m of {}", name);
-            prop_assert_eq!(bits(&t.y_m[m]), want_y, "y_m of {}", name);
+            let k = names.iter().position(|n| n == name).unwrap();
+            let wx: Vec<Option<u64>> = want_x[k].iter().map(|v| v.map(|v| (sign * v).to_bits())).collect();
+            prop_assert_eq!(bits(&t.x_m[m]), wx, "x_m of {}", name);
+            prop_assert_eq!(bits(&t.y_m[m]), bits(&want_y[k]), "y_m of {}", name);
         }
         // Head first: mean x non-increasing; markers without x at the tail.
         let means: Vec<Option<f64>> = t.x_m.iter().map(|xs| {

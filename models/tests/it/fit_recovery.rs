@@ -234,3 +234,25 @@ fn markers_moving_against_the_wave_give_no_negative_q_strain() {
         );
     }
 }
+
+// Guards issue 13 item 5: a converged result with a non-finite residual or a factor far
+// outside its physical range is rejected (with the reason), never reported as a number.
+#[test]
+fn implausible_results_are_named() {
+    use fit::implausibility;
+    assert_eq!(implausibility(Some(0.54), 0.09, Some(5e-4), 0.01), None);
+    assert_eq!(implausibility(Some(1.0), 0.0, Some(5e-4), f64::NAN), None);
+    let why = implausibility(Some(0.5), 0.1, Some(f64::INFINITY), 0.01).expect("inf rmse");
+    assert!(why.contains("position RMSE = inf is not finite"), "{why}");
+    let why = implausibility(None, 0.1, None, f64::INFINITY).expect("inf velocity rmse");
+    assert!(why.contains("velocity RMSE"), "{why}");
+    let why = implausibility(Some(0.5), -2.3e300, Some(1e-3), 0.01).expect("absurd slip");
+    assert!(
+        why.contains("Q_slip = -2.300e300 is outside [-10, 10]"),
+        "{why}"
+    );
+    // The ch. 7 simulation fits Q_slip near 3: unusual, not nonsense.
+    assert_eq!(implausibility(Some(1.445), 3.0, Some(0.0256), 0.05), None);
+    let why = implausibility(Some(17.0), 0.1, Some(1e-3), 0.01).expect("absurd strain");
+    assert!(why.contains("Q_strain = 17 is outside (0, 10]"), "{why}");
+}

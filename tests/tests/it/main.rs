@@ -5,6 +5,7 @@ mod batch;
 mod browser;
 mod controller;
 mod fixtures;
+mod hostile;
 mod malformed;
 mod mcap;
 mod rrd;
