@@ -130,16 +130,13 @@ pub fn screen_columns(
     options: &ScreenOptions,
 ) -> ScreenReport {
     let mut report = ScreenReport::default();
-    let mut flagged: Vec<Vec<bool>> = Vec::with_capacity(x.len());
+    // Per marker: the glitched row ranges of both axes (usually none at all, so nothing
+    // per row is allocated or walked for a clean trial).
+    let mut flagged: Vec<Vec<std::ops::Range<usize>>> = Vec::with_capacity(x.len());
     for (m, (xs, ys)) in x.iter().zip(y.iter()).enumerate() {
-        let mut rows = vec![false; xs.len()];
+        let mut runs = Vec::new();
         for column in [xs, ys] {
             for glitch in glitches(column, options) {
-                for row in glitch.rows.clone() {
-                    if let Some(r) = rows.get_mut(row) {
-                        *r = true;
-                    }
-                }
                 if report
                     .worst
                     .as_ref()
@@ -151,20 +148,27 @@ pub fn screen_columns(
                         deviation_m: glitch.jump_m,
                     });
                 }
+                runs.push(glitch.rows);
             }
         }
-        flagged.push(rows);
+        runs.sort_by_key(|r| r.start);
+        flagged.push(runs);
     }
     report.swaps = find_swaps(names, x, y, &flagged, options);
-    for (m, rows) in flagged.iter().enumerate() {
+    for (m, runs) in flagged.iter().enumerate() {
         let mut count = 0;
-        for (row, _) in rows.iter().enumerate().filter(|(_, f)| **f) {
-            // Gaps (None) inside a glitch run were not samples.
-            if x[m][row].is_some() || y[m][row].is_some() {
-                count += 1;
+        let mut done = 0usize;
+        for run in runs {
+            // Runs of the two axes may overlap: each row once.
+            for row in run.start.max(done)..run.end {
+                // Gaps (None) inside a glitch run were not samples.
+                if x[m][row].is_some() || y[m][row].is_some() {
+                    count += 1;
+                }
+                x[m][row] = None;
+                y[m][row] = None;
             }
-            x[m][row] = None;
-            y[m][row] = None;
+            done = done.max(run.end);
         }
         if count > 0 {
             report.samples += count;
@@ -176,6 +180,9 @@ pub fn screen_columns(
     report
 }
 
+/// Steps used for the robust centre and spread of a column (see [`glitches`]).
+const ROBUST_SAMPLE: usize = 1024;
+
 /// One glitch of one axis: the rows it covers and the size of the jump into it.
 #[derive(Debug, Clone, PartialEq)]
 struct AxisGlitch {
@@ -184,68 +191,93 @@ struct AxisGlitch {
 }
 
 /// The glitches of one coordinate column (see the module documentation).
+///
+/// Two passes: the median and MAD of the steps come from an evenly strided subsample of
+/// at most [`ROBUST_SAMPLE`] steps (the same statistics to well below the jump floor),
+/// then one pass over the rows keeps only the jumps, so a clean trial costs a few
+/// operations per sample (screening must not slow the readers down, issue 13).
 fn glitches(values: &[Option<f64>], options: &ScreenOptions) -> Vec<AxisGlitch> {
+    let n = values.len();
+    let possible = |v: Option<f64>| v.filter(|v| v.abs() <= options.max_abs_coordinate_m);
+    let stride = n.div_ceil(ROBUST_SAMPLE).max(1);
+    let mut sample: Vec<f64> = (1..n)
+        .step_by(stride)
+        .filter_map(|r| Some(possible(values[r])? - possible(values[r - 1])?))
+        .collect();
+    let typical = median_in_place(&mut sample).unwrap_or(0.0);
+    for d in &mut sample {
+        *d = (*d - typical).abs();
+    }
+    let mad = median_in_place(&mut sample).unwrap_or(0.0);
+    let limit = (options.n_sigma * 1.4826 * mad).max(options.min_jump_m);
+
     let mut out = Vec::new();
-    // Impossible values first; the steps are taken over the remaining samples.
-    let mut rows: Vec<usize> = Vec::with_capacity(values.len());
+    // (row, step into it): rows whose step from the previous sample is a jump. `last` is
+    // NaN before the first sample, so the first step is NaN and compares false.
+    let mut jumps: Vec<(usize, f64)> = Vec::new();
+    let mut last = f64::NAN;
+    let max_abs = options.max_abs_coordinate_m;
+    let (low, high) = (typical - limit, typical + limit);
     for (row, v) in values.iter().enumerate() {
-        match v {
-            Some(v) if v.is_finite() && v.abs() <= options.max_abs_coordinate_m => rows.push(row),
-            Some(_) => out.push(AxisGlitch {
+        let Some(v) = *v else { continue };
+        // Plain comparisons: NaN fails all of them (this loop is the cost of screening).
+        if v >= -max_abs && v <= max_abs {
+            let step = v - last;
+            if step < low || step > high {
+                jumps.push((row, step));
+            }
+            last = v;
+        } else {
+            // Not finite, or beyond any scene: a glitch outright, left out of the steps.
+            out.push(AxisGlitch {
                 rows: row..row + 1,
                 jump_m: f64::INFINITY,
-            }),
-            None => {}
+            });
         }
     }
-    let at = |k: usize| values[rows[k]].unwrap_or(f64::NAN);
-    if rows.len() < 3 {
+    if jumps.is_empty() {
         return out;
     }
-    // step[k] = value at sample k+1 minus value at sample k.
-    let steps: Vec<f64> = (1..rows.len()).map(|k| at(k) - at(k - 1)).collect();
-    let mut sorted = steps.clone();
-    let typical = median_in_place(&mut sorted).unwrap_or(0.0);
-    let mut spread: Vec<f64> = steps.iter().map(|d| (d - typical).abs()).collect();
-    let mad = median_in_place(&mut spread).unwrap_or(0.0);
-    let limit = (options.n_sigma * 1.4826 * mad).max(options.min_jump_m);
-    let jumps: Vec<usize> = (0..steps.len())
-        .filter(|&k| (steps[k] - typical).abs() > limit)
-        .collect();
-    let n = rows.len();
+    let Some(first_row) = values.iter().position(|v| possible(*v).is_some()) else {
+        return out;
+    };
+    let last_row = values.iter().rposition(|v| possible(*v).is_some()).unwrap_or(first_row);
+    let value = |r: usize| values[r].unwrap_or(f64::NAN);
     let max_len = options.max_glitch_frames;
     let mut used = vec![false; jumps.len()];
-    for (j, &k1) in jumps.iter().enumerate() {
+    for (j, &(r1, step1)) in jumps.iter().enumerate() {
         if used[j] {
             continue;
         }
-        // Departure at step k1 (sample k1 -> k1+1); look for the return.
-        let before = at(k1);
-        let away = steps[k1] - typical;
+        // Departure into row r1; look for the row r2 that is back on the path.
+        let away = step1 - typical;
+        let before = value(r1) - step1;
         let back = jumps
             .iter()
             .enumerate()
             .skip(j + 1)
-            .take_while(|(_, k2)| **k2 - k1 <= max_len)
-            .find(|(_, k2)| {
-                let expected = before + typical * (**k2 + 1 - k1) as f64;
-                (steps[**k2] - typical).signum() == -away.signum()
-                    && (at(**k2 + 1) - expected).abs() <= limit
+            .take_while(|(_, (r2, _))| *r2 - r1 <= max_len)
+            .find(|(_, (r2, step2))| {
+                let expected = before + typical * (*r2 - r1 + 1) as f64;
+                (step2 - typical).signum() == -away.signum()
+                    && (value(*r2) - expected).abs() <= limit
             });
         let glitch = match back {
-            Some((j2, &k2)) => {
+            Some((j2, &(r2, _))) => {
                 used[j2] = true;
-                Some(k1 + 1..k2 + 1)
+                Some(r1..r2)
             }
             // No return: a glitch at the start or the end of the trial, the shorter side.
-            None if k1 < max_len && k1 + 1 <= n - (k1 + 1) => Some(0..k1 + 1),
-            None if n - (k1 + 1) <= max_len => Some(k1 + 1..n),
+            None if r1 - first_row <= max_len && r1 - first_row <= last_row + 1 - r1 => {
+                Some(first_row..r1)
+            }
+            None if last_row + 1 - r1 <= max_len => Some(r1..last_row + 1),
             None => None,
         };
-        if let Some(samples) = glitch {
+        if let Some(rows) = glitch {
             used[j] = true;
             out.push(AxisGlitch {
-                rows: rows[samples.start]..rows[samples.end - 1] + 1,
+                rows,
                 jump_m: away.abs(),
             });
         }
@@ -278,33 +310,36 @@ fn find_swaps(
     names: &[String],
     x: &[Vec<Option<f64>>],
     y: &[Vec<Option<f64>>],
-    flagged: &[Vec<bool>],
+    flagged: &[Vec<std::ops::Range<usize>>],
     options: &ScreenOptions,
 ) -> Vec<Swap> {
     let near = options.min_jump_m;
+    let is_flagged = |m: usize, row: usize| flagged[m].iter().any(|r| r.contains(&row));
     let mut frames: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
-    for (a, rows) in flagged.iter().enumerate() {
-        let mut last_good: Option<usize> = None;
-        for (row, &bad) in rows.iter().enumerate() {
-            if !bad {
-                last_good = Some(row);
-                continue;
-            }
-            let (Some(xa), Some(ya), Some(reference)) = (x[a][row], y[a][row], last_good) else {
+    for (a, runs) in flagged.iter().enumerate() {
+        for run in runs {
+            // The last frame before the glitch in which marker `a` was itself.
+            let Some(reference) = (0..run.start)
+                .rev()
+                .find(|&r| !is_flagged(a, r) && x[a][r].is_some() && y[a][r].is_some())
+            else {
                 continue;
             };
-            // A swap glitches both markers in the same frame; one marker alone landing
-            // where another was is an ordinary glitch.
-            let other = (0..x.len()).find(|&b| {
-                b != a
-                    && flagged[b].get(row).copied().unwrap_or(false)
-                    && matches!(
-                        (x[b][reference], y[b][reference]),
-                        (Some(xb), Some(yb)) if (xa - xb).abs() <= near && (ya - yb).abs() <= near
-                    )
-            });
-            if let Some(b) = other {
-                *frames.entry((a.min(b), a.max(b))).or_default() += 1;
+            for row in run.clone() {
+                let (Some(xa), Some(ya)) = (x[a][row], y[a][row]) else {
+                    continue;
+                };
+                let other = (0..x.len()).find(|&b| {
+                    b != a
+                        && is_flagged(b, row)
+                        && matches!(
+                            (x[b][reference], y[b][reference]),
+                            (Some(xb), Some(yb)) if (xa - xb).abs() <= near && (ya - yb).abs() <= near
+                        )
+                });
+                if let Some(b) = other {
+                    *frames.entry((a.min(b), a.max(b))).or_default() += 1;
+                }
             }
         }
     }
