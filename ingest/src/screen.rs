@@ -241,7 +241,10 @@ fn glitches(values: &[Option<f64>], options: &ScreenOptions) -> Vec<AxisGlitch> 
     let Some(first_row) = values.iter().position(|v| possible(*v).is_some()) else {
         return out;
     };
-    let last_row = values.iter().rposition(|v| possible(*v).is_some()).unwrap_or(first_row);
+    let last_row = values
+        .iter()
+        .rposition(|v| possible(*v).is_some())
+        .unwrap_or(first_row);
     let value = |r: usize| values[r].unwrap_or(f64::NAN);
     let max_len = options.max_glitch_frames;
     let mut used = vec![false; jumps.len()];

@@ -407,6 +407,23 @@ impl Analysis {
             "duration_s": num(d.time_s.last().copied().unwrap_or(f64::NAN)
                 - d.time_s.first().copied().unwrap_or(f64::NAN)),
             "markers": d.markers,
+            // What loading removed: markers never tracked, glitched samples (issue 13).
+            "untracked_markers": self.trial.untracked_markers,
+            "glitches": {
+                "samples": self.trial.screening.samples,
+                "per_marker": self.trial.screening.per_marker.iter()
+                    .map(|(m, n)| json!({ "marker": m, "samples": n }))
+                    .collect::<Vec<_>>(),
+                "worst": self.trial.screening.worst.as_ref().map(|w| json!({
+                    "marker": w.marker,
+                    "row": w.row,
+                    "time_s": self.trial.tracks.time_s.get(w.row).copied().map(num),
+                    "jump_m": num(w.deviation_m),
+                })),
+                "swaps": self.trial.screening.swaps.iter()
+                    .map(|s| json!({ "markers": [s.markers.0, s.markers.1], "frames": s.frames }))
+                    .collect::<Vec<_>>(),
+            },
             "speed": {
                 "mean_speed_mps": num(d.speed.mean_speed_mps),
                 "mean_speed_m_per_min": num(d.speed.mean_speed_m_per_min),

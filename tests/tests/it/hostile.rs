@@ -137,6 +137,25 @@ fn glitches_do_not_move_the_fit() {
         (a - b).abs() < 0.01,
         "measured strain: clean {a}, glitched {b}"
     );
+    let derived: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("b/trial/derived.json")).expect("derived"),
+    )
+    .expect("json");
+    let glitches = &derived["glitches"];
+    assert_eq!(glitches["worst"]["marker"], "P2", "{glitches}");
+    assert_eq!(
+        glitches["worst"]["jump_m"],
+        serde_json::Value::Null,
+        "{glitches}"
+    );
+    assert_eq!(
+        glitches["swaps"][0]["markers"],
+        serde_json::json!(["P6", "P7"])
+    );
+    assert!(
+        glitches["samples"].as_u64().unwrap_or(0) >= 321,
+        "{glitches}"
+    );
     // inspect counts the glitches per marker.
     let o = run(&["inspect", s(&glitched)]);
     let text = stdout(&o);
@@ -276,6 +295,12 @@ fn trial_ids_never_become_paths_outside_out() {
     )
     .expect("sidecar");
 
+    // A batch key (the path below the archive) is a file name: it can hold anything.
+    std::fs::copy(
+        workspace_root().join(FIXTURE).join("trial.csv"),
+        archive.join("tab\there.csv"),
+    )
+    .expect("copy");
     let out = root.join("out");
     std::fs::create_dir_all(out.join("...")).expect("mkdir ...");
     let o = run(&["analyze", s(&evil), "--out", s(&out), "--no-rrd"]);
@@ -301,6 +326,11 @@ fn trial_ids_never_become_paths_outside_out() {
         let summary = std::fs::read_to_string(out.join("summary.csv")).expect("summary");
         assert!(summary.contains("good"), "{summary}\n{}", stderr(&o));
         assert!(summary.contains("evil"), "{summary}");
+        assert!(
+            summary.contains("tab\there.csv: the trial key")
+                && summary.contains("control character U+0009"),
+            "{summary}"
+        );
         // The fixture's sidecar names the trial `trial`.
         assert!(
             out.join("trial").join("fit.json").is_file(),
