@@ -73,6 +73,8 @@ const MAGIC_LEN: u64 = 8;
 const READ_BLOCK: usize = 256 * 1024;
 /// Largest chunk the reader decompresses (a corrupt size field must not allocate the moon).
 const MAX_CHUNK_BYTES: usize = 1 << 30;
+/// Largest decompressed chunk reserved before decoding.
+const RESERVE_LIMIT: usize = 64 << 20;
 /// A marker table (markers x frames) may always have this many cells...
 const MAX_SPARSE_CELLS: usize = 1 << 22;
 /// ... and otherwise at most this many times the samples the messages hold.
@@ -679,6 +681,17 @@ impl<'p> Reader<'p> {
         buffer.clear();
         match compression {
             "none" => return Ok(false),
+            // A declared size beyond what real chunks have (a few MiB) is not reserved up
+            // front: the data is decoded as a stream, at most one byte past the declared
+            // size, so a lying header costs only what the data really expands to.
+            "zstd" if size > RESERVE_LIMIT => {
+                let mut decoder = zstd::stream::read::Decoder::new(data)
+                    .map_err(|e| format!("zstd: {e}"))?
+                    .take(size as u64 + 1);
+                decoder
+                    .read_to_end(buffer)
+                    .map_err(|e| format!("zstd: {e}"))?;
+            }
             "zstd" => {
                 buffer.reserve(size);
                 let decoder = match &mut self.zstd {
@@ -693,7 +706,7 @@ impl<'p> Reader<'p> {
                     .map_err(|e| format!("zstd: {e}"))?;
             }
             "lz4" => {
-                buffer.reserve(size);
+                buffer.reserve(size.min(RESERVE_LIMIT));
                 let decoder = lz4::Decoder::new(data).map_err(|e| format!("lz4: {e}"))?;
                 // At most one byte more than declared: enough to see that it is too much.
                 decoder

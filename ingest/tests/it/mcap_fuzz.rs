@@ -200,6 +200,28 @@ fn random_bytes_after_magic_and_huge_lengths_are_errors() {
     }
 }
 
+// Guards the chunk decoders: a chunk header claiming up to the 1 GiB limit of
+// uncompressed data, in front of a few KiB of zstd or lz4, is an error after decoding what
+// is really there, not an allocation of the claimed size.
+#[test]
+fn chunk_claiming_a_gigabyte_is_an_error() {
+    for (name, options) in layouts().into_iter().skip(1) {
+        let valid = to_bytes(&small_table(120), None, &options);
+        let chunk = record_length_fields(&valid)
+            .into_iter()
+            .map(|at| at - 1)
+            .find(|&at| valid[at] == 0x06)
+            .expect("a chunk record");
+        // Chunk body: start time, end time (u64 each), then the uncompressed size.
+        let field = chunk + 9 + 16;
+        let mut bytes = valid.clone();
+        bytes[field..field + 8].copy_from_slice(&((1u64 << 30) - 1).to_le_bytes());
+        let e = read_bytes(&bytes, &McapReadOptions::default()).unwrap_err();
+        assert!(matches!(e, IngestError::McapBroken { .. }), "{name}: {e}");
+        assert!(e.to_string().contains("chunk record 1"), "{name}: {e}");
+    }
+}
+
 // Guards a table blown up by names: a new marker in every message is refused, not
 // allocated as markers x frames (2100 x 2100 cells from 2100 samples).
 #[test]
