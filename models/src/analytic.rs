@@ -358,8 +358,9 @@ mod tests {
 
     #[test]
     fn thesis_mean_speed_and_peak_strain() {
-        // ch. 10.2 / Fig. 36: Q_strain 0.54, Q_slip 0.30 at 54 rpm predict ~4.3 m/min
-        // (measured 4 m/min); eq. 6-7 peak strain 1.81. Tolerance 1 %.
+        // Fig. 36's Q_strain 0.54, Q_slip 0.30 at 54 rpm: eq. 3-10 gives 4.3 m/min
+        // (computed here, not a thesis figure; the thesis measured 4 m/min, ch. 10.2);
+        // eq. 6-7 gives the peak strain 1.81 (computed). Tolerance 1 %.
         let model = thesis_robot();
         let speed_m_per_min = model.mean_speed_mps() * 60.0;
         assert!(

@@ -48,7 +48,8 @@ mod tests {
 
     #[test]
     fn thesis_peak_strain_of_second_prototype() {
-        // Table 1: d = pi * 0.22 m, stroke 4b = 0.20 m, alpha = 30 deg: eps = 1.81 (ch. 10.2).
+        // Table 1: d = pi * 0.22 m, stroke 4b = 0.20 m, alpha = 30 deg: eps = 1.81 (computed
+        // by eq. 6-7; the thesis does not print it).
         let d = std::f64::consts::PI * 0.22;
         let eps = axial_strain(0.20, d, 30f64.to_radians());
         assert!((eps - 1.8097).abs() < 1e-3, "{eps}");

@@ -6,7 +6,9 @@ use std::f64::consts::TAU;
 /// Savitzky-Golay first derivative with a quadratic fit over `window` samples (odd, >= 3)
 /// of a series sampled at `time_s`. For a quadratic fit the centre derivative is the
 /// least-squares slope `sum(j x_j) / sum(j^2) / dt`. Near the ends of a run of valid samples
-/// the window shrinks symmetrically; runs shorter than 3 samples give NaN.
+/// the window shrinks symmetrically; the first and last sample of a run, where no symmetric
+/// window exists, get a quadratic least-squares fit over the run's first (last) `window`
+/// samples, differentiated at their own time. Runs shorter than 3 samples give NaN.
 pub fn savgol_derivative(values: &[f64], time_s: &[f64], window: usize) -> Vec<f64> {
     let n = values.len().min(time_s.len());
     let half = (window.max(3) / 2).max(1);
@@ -37,7 +39,10 @@ fn slope_over_run(x: &[f64], t: &[f64], half: usize, out: &mut [f64]) {
     if n < 3 {
         return;
     }
-    for i in 0..n {
+    let edge = (2 * half + 1).min(n);
+    out[0] = quadratic_slope_at(&x[..edge], &t[..edge], t[0]);
+    out[n - 1] = quadratic_slope_at(&x[n - edge..], &t[n - edge..], t[n - 1]);
+    for i in 1..n - 1 {
         let h = half.min(i).min(n - 1 - i).max(1);
         let (lo, hi) = if i < h {
             (0, 2.min(n - 1))
@@ -62,6 +67,38 @@ fn slope_over_run(x: &[f64], t: &[f64], half: usize, out: &mut [f64]) {
         }
         out[i] = if den > 0.0 { num / den } else { f64::NAN };
     }
+}
+
+/// Derivative at `t0` of the least-squares quadratic through `(t, x)` (at least 3 points):
+/// `x = a + b (t - t0) + c (t - t0)^2`, solved by Cramer's rule on the 3x3 normal equations
+/// (times are centred on `t0`, so `b` is the derivative there).
+fn quadratic_slope_at(x: &[f64], t: &[f64], t0: f64) -> f64 {
+    let (mut s0, mut s1, mut s2, mut s3, mut s4) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut y0, mut y1, mut y2) = (0.0, 0.0, 0.0);
+    for (&xj, &tj) in x.iter().zip(t) {
+        let d = tj - t0;
+        let d2 = d * d;
+        s0 += 1.0;
+        s1 += d;
+        s2 += d2;
+        s3 += d2 * d;
+        s4 += d2 * d2;
+        y0 += xj;
+        y1 += xj * d;
+        y2 += xj * d2;
+    }
+    let det3 = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let normal = [[s0, s1, s2], [s1, s2, s3], [s2, s3, s4]];
+    let det = det3(normal);
+    if det.abs() < f64::MIN_POSITIVE {
+        return f64::NAN;
+    }
+    // Cramer: replace the column of `b` (the second) by the right-hand side.
+    det3([[s0, y0, s2], [s1, y1, s3], [s2, y2, s4]]) / det
 }
 
 /// A gap (run of NaN) in a series: first index and length in samples.
@@ -323,6 +360,28 @@ mod tests {
         for i in 3..47 {
             assert!((v[i] - (6.0 * t[i] - 1.0)).abs() < 1e-9, "{i}: {}", v[i]);
         }
+    }
+
+    // Guards the end samples (issue 14 item 5): the first and last sample of a run get the
+    // derivative at their own time, exact for a quadratic (the neighbour's slope was
+    // returned before: 6 t - 1 at t = 0.01 instead of t = 0).
+    #[test]
+    fn derivative_of_quadratic_is_exact_at_the_ends() {
+        let t: Vec<f64> = (0..50).map(|i| i as f64 * 0.01).collect();
+        let x: Vec<f64> = t.iter().map(|t| 3.0 * t * t - t).collect();
+        let v = savgol_derivative(&x, &t, 7);
+        assert!((v[0] - (-1.0)).abs() < 1e-9, "first: {}", v[0]);
+        assert!(
+            (v[49] - (6.0 * t[49] - 1.0)).abs() < 1e-9,
+            "last: {}",
+            v[49]
+        );
+        // A run of exactly 3 samples: the quadratic through them.
+        let v = savgol_derivative(&x[..3], &t[..3], 7);
+        assert!(
+            (v[0] + 1.0).abs() < 1e-9 && (v[2] - (6.0 * t[2] - 1.0)).abs() < 1e-9,
+            "{v:?}"
+        );
     }
 
     #[test]

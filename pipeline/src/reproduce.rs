@@ -383,9 +383,11 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
         figure: format!(
             "ch. 10.2: second prototype speed, predicted (fit `both`) vs measured (m/min; fixture {DEFAULT_FIXTURE})"
         ),
-        thesis: "4.3 vs ~4".into(),
+        // The thesis prints only the measured speed; 4.3 m/min is eq. 3-10 computed from
+        // its parameters, so it is not in this column.
+        thesis: "4 measured (prediction not stated)".into(),
         ours: format!("{} vs {}", fmt(predicted, 2), fmt(measured, 2)),
-        criterion: "prediction within 20 % of the measurement (thesis: 7.5 %)".into(),
+        criterion: "prediction within 20 % of the measurement (eq. 3-10 from the thesis's parameters: 4.3 vs 4, 7.5 %)".into(),
         pass: eval(
             (predicted / measured - 1.0).abs() < 0.2,
             finite_all(&[predicted, measured]),

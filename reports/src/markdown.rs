@@ -66,7 +66,11 @@ impl ThesisReference {
     /// The thesis's speed for this kind of run, in m/min.
     pub fn mean_speed(self) -> &'static str {
         match self {
-            Self::SecondPrototype => "4 m/min measured, 4.3 m/min model (ch. 10.2)",
+            // 4.3 m/min is not a thesis figure: eq. 3-10 with Table 1 and Fig. 36's Q factors
+            // gives it, so it is labelled as computed.
+            Self::SecondPrototype => {
+                "4 m/min measured (ch. 10.2); 4.3 m/min computed by eq. 3-10 from its parameters"
+            }
             Self::Simulation { .. } | Self::None => "",
         }
     }

@@ -1,4 +1,6 @@
-//! Guards the thesis reference numbers the models must reproduce (ch. 6, 10.2).
+//! Guards the models against the thesis (ch. 6, 10.2). Only the measured 4 m/min is a thesis
+//! figure here; 4.302 m/min and 1.8097 are computed by eq. 3-10 and eq. 6-7 from Table 1 and
+//! pinned as hand-checked values, not as thesis numbers.
 
 use peristalsis_models::analytic::{WaveModel, WaveParams};
 use peristalsis_models::{RobotGeometry, mesh};
@@ -16,14 +18,21 @@ fn second_prototype_speed_and_peak_strain_within_one_percent() {
     )
     .expect("valid");
     let speed = model.mean_speed_mps() * 60.0;
+    // Computed: eq. 3-10 with Table 1 and Fig. 36's Q factors.
     assert!(
-        (speed / 4.3 - 1.0).abs() < 0.01,
-        "mean speed {speed} m/min, thesis ~4.3"
+        (speed - 4.302).abs() < 0.005,
+        "mean speed {speed} m/min, computed by hand 4.302"
+    );
+    // Thesis, ch. 10.2: the second prototype measured 4 m/min at 54 rpm.
+    assert!(
+        (speed / 4.0 - 1.0).abs() < 0.10,
+        "mean speed {speed} m/min against the measured 4 m/min"
     );
     let peak = g.peak_strain();
+    // Computed: eq. 6-7 with alpha 30 deg, stroke 4b = 0.20 m, d = pi x 0.22 m.
     assert!(
-        (peak / 1.81 - 1.0).abs() < 0.01,
-        "peak strain {peak}, thesis 1.81"
+        (peak - 1.8097).abs() < 0.001,
+        "peak strain {peak}, computed by hand 1.8097"
     );
 }
 

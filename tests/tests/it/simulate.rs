@@ -425,7 +425,7 @@ fn reproduce_runs_end_to_end_short() {
         "0.4 vs 0.24",
         "2 vs 0.92",
         "1.8 vs 4.2",
-        "4.3 vs ~4",
+        "4 measured (prediction not stated)",
         "0.54, 0.30",
     ] {
         assert!(md.contains(thesis), "{thesis} missing:\n{md}");
