@@ -57,8 +57,9 @@ pub struct RobotMeta {
     /// Cam revolutions for a wave to pass from head to tail (ch. 10.2: 2). One revolution
     /// moves the wave by one wavelength, so this must equal `n_waves`.
     pub cam_revolutions_per_wave_passage: f64,
-    /// Rest length of one segment between consecutive markers, metres. Default: estimated
-    /// from the data as a low percentile of each segment's observed length.
+    /// Rest length of one segment between consecutive markers, metres. Default: the design
+    /// spacing `rest_length_m / n_actuators` per actuator between the markers (the data's
+    /// low percentile of each segment's observed length is reported beside it).
     pub segment_rest_length_m: Option<f64>,
 }
 

@@ -390,6 +390,13 @@ impl Analysis {
             "source_format": self.trial.format.name(),
             "salvaged": self.trial.salvaged,
             "fit_markers": self.fitted_markers.iter().map(|&m| self.derived.markers[m].clone()).collect::<Vec<_>>(),
+            // Strain (eq. 3-1) and the wave speed of the measured-strain fit (eq. 3-5) use
+            // this one reference length; the data's estimate is the check beside it.
+            "segment_rest_length": {
+                "source": self.derived.rest_length_source,
+                "value_m": self.derived.segment_rest_length_m,
+                "estimated_m": self.derived.estimated_rest_length_m,
+            },
             "solver": "variable projection: closed-form Q_strain, Q_strain*Q_slip and offsets; cam-phase/floor grid scan then argmin Nelder-Mead multi-start over cam phase, cam frequency and eps_floor",
             "variants": Value::Object(variants),
         })
@@ -532,22 +539,28 @@ impl Analysis {
             ),
             None => "sidecar rpm (no clear spectral peak)".into(),
         };
-        let rest_length_note = match d.rest_length_source {
-            RestLengthSource::Sidecar => {
-                format!("{:.4} m from the sidecar", d.segment_rest_length_m[0])
+        let range = |v: &[f64]| {
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if (hi - lo).abs() < 5e-5 {
+                format!("{lo:.4} m")
+            } else {
+                format!("{lo:.4} to {hi:.4} m")
             }
-            RestLengthSource::Estimated => format!(
-                "estimated as the {:.0}th percentile of observed length: {:.4} to {:.4} m (design spacing {:.4} m)",
-                100.0 * DeriveOptions::default().rest_length_quantile,
-                d.segment_rest_length_m
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min),
-                d.segment_rest_length_m
-                    .iter()
-                    .copied()
-                    .fold(f64::NEG_INFINITY, f64::max),
-                self.geometry.actuator_spacing_m()
+        };
+        let estimate = format!(
+            "the data's {:.0}th percentile of observed length: {}",
+            100.0 * DeriveOptions::default().rest_length_quantile,
+            range(&d.estimated_rest_length_m)
+        );
+        let rest_length_note = match d.rest_length_source {
+            RestLengthSource::Sidecar => format!(
+                "{} from the sidecar ({estimate})",
+                range(&d.segment_rest_length_m)
+            ),
+            RestLengthSource::Design => format!(
+                "{}, the design spacing rest_length_m / n_actuators ({estimate})",
+                range(&d.segment_rest_length_m)
             ),
         };
         TrialSummary {

@@ -23,8 +23,8 @@ pub struct DeriveOptions {
     /// A marker is in ground contact when its height is within this distance of the lowest
     /// marker of the frame, m.
     pub contact_tolerance_m: f64,
-    /// Quantile of a segment's observed length taken as its rest length when the sidecar
-    /// gives none.
+    /// Quantile of a segment's observed length reported as the data's rest-length estimate,
+    /// a check beside the rest length used.
     pub rest_length_quantile: f64,
     /// Relative difference between the data's cycle frequency and the sidecar's rpm above
     /// which a warning is raised.
@@ -54,8 +54,10 @@ impl Default for DeriveOptions {
 pub enum RestLengthSource {
     /// `robot.segment_rest_length_m` of the sidecar.
     Sidecar,
-    /// The `rest_length_quantile` of each segment's observed length.
-    Estimated,
+    /// The design spacing: `robot.rest_length_m / robot.n_actuators` per actuator between
+    /// the segment's markers. The wave speed (eq. 3-5) uses the same design wavelength, so
+    /// strain and wave speed share one undeformed length (eq. 3-1, 3-5).
+    Design,
 }
 
 /// How the cycle frequency was obtained.
@@ -128,6 +130,9 @@ pub struct Derived {
     pub segment_rest_length_m: Vec<f64>,
     /// Where the rest length came from.
     pub rest_length_source: RestLengthSource,
+    /// The data's own estimate per segment: the `rest_length_quantile` of its observed
+    /// length, m. A check beside the rest length used, never used for strain itself.
+    pub estimated_rest_length_m: Vec<f64>,
     /// Engineering strain per segment (eq. 3-1).
     pub segment_strain: Vec<Vec<f64>>,
     /// Local strain at each marker: mean of its adjacent segments.
@@ -178,6 +183,53 @@ pub enum DeriveError {
     /// Too little usable data.
     #[error("{0}")]
     Insufficient(String),
+}
+
+/// Relative difference between the data's rest-length estimate and the rest length used
+/// above which a warning is raised.
+pub const REST_LENGTH_TOLERANCE: f64 = 0.10;
+
+/// The design rest length of each segment: the actuator spacing `rest_length_m /
+/// n_actuators` times the actuators between its two markers (`marker_actuators`, else one).
+fn design_rest_lengths(meta: &TrialMeta, n_markers: usize) -> Vec<f64> {
+    let spacing = meta.robot.rest_length_m / meta.robot.n_actuators as f64;
+    let actuators: Vec<usize> = match &meta.marker_actuators {
+        Some(list) if list.len() == n_markers => list.clone(),
+        _ => (0..n_markers).collect(),
+    };
+    actuators
+        .windows(2)
+        .map(|w| (w[1].saturating_sub(w[0])).max(1) as f64 * spacing)
+        .collect()
+}
+
+/// A warning when the data's low-percentile segment length differs from the rest length
+/// in use by more than [`REST_LENGTH_TOLERANCE`] (median over segments). A segment that
+/// never returns to its rest length (a strain floor: the ch. 10.2 mesh returns to about
+/// 45 degrees, not its 30 degree start angle) makes the estimate too long.
+fn rest_length_check(used: &[f64], estimated: &[f64], quantile: f64) -> Option<String> {
+    let mut ratios: Vec<f64> = used
+        .iter()
+        .zip(estimated)
+        .map(|(u, e)| e / u - 1.0)
+        .filter(|r| r.is_finite())
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    let median = *ratios.get(ratios.len() / 2)?;
+    (median.abs() > REST_LENGTH_TOLERANCE).then(|| {
+        format!(
+            "the segments' {:.0}th-percentile length differs from the rest length used by {:+.0} % \
+             (median over segments){}; strain and wave speed keep the rest length used, \
+             set `robot.segment_rest_length_m` if it is wrong",
+            quantile * 100.0,
+            median * 100.0,
+            if median > 0.0 {
+                ": the segments never return to their rest length, a strain floor is the likely cause"
+            } else {
+                ""
+            }
+        )
+    })
 }
 
 /// Robot geometry for the models from the sidecar, at cam frequency `cam_frequency_hz`.
@@ -277,25 +329,33 @@ pub fn derive(
     let segment_length_m: Vec<Vec<f64>> = (0..n_segments)
         .map(|s| (0..n_frames).map(|f| x_m[s][f] - x_m[s + 1][f]).collect())
         .collect();
+    let mut estimated_rest_length_m = Vec::with_capacity(n_segments);
+    for (s, lengths) in segment_length_m.iter().enumerate() {
+        match signal::quantile(lengths, options.rest_length_quantile) {
+            Some(q) if q > 0.0 => estimated_rest_length_m.push(q),
+            _ => {
+                return Err(DeriveError::Insufficient(format!(
+                    "segment {s} (`{}` to `{}`) has no positive length: are the markers in head-to-tail order?",
+                    tracks.markers[s],
+                    tracks.markers[s + 1]
+                )));
+            }
+        }
+    }
     let (segment_rest_length_m, rest_length_source) = match meta.robot.segment_rest_length_m {
         Some(len) => (vec![len; n_segments], RestLengthSource::Sidecar),
-        None => {
-            let mut rest = Vec::with_capacity(n_segments);
-            for (s, lengths) in segment_length_m.iter().enumerate() {
-                match signal::quantile(lengths, options.rest_length_quantile) {
-                    Some(q) if q > 0.0 => rest.push(q),
-                    _ => {
-                        return Err(DeriveError::Insufficient(format!(
-                            "segment {s} (`{}` to `{}`) has no positive length: are the markers in head-to-tail order?",
-                            tracks.markers[s],
-                            tracks.markers[s + 1]
-                        )));
-                    }
-                }
-            }
-            (rest, RestLengthSource::Estimated)
-        }
+        None => (
+            design_rest_lengths(meta, n_markers),
+            RestLengthSource::Design,
+        ),
     };
+    if let Some(warning) = rest_length_check(
+        &segment_rest_length_m,
+        &estimated_rest_length_m,
+        options.rest_length_quantile,
+    ) {
+        warnings.push(warning);
+    }
     let segment_strain: Vec<Vec<f64>> = segment_length_m
         .iter()
         .zip(&segment_rest_length_m)
@@ -500,6 +560,7 @@ pub fn derive(
         segment_length_m,
         segment_rest_length_m,
         rest_length_source,
+        estimated_rest_length_m,
         segment_strain,
         marker_strain,
         marker_velocity_mps,

@@ -138,8 +138,8 @@ pub struct SynthArgs {
     /// CRLF line endings.
     #[arg(long)]
     pub crlf: bool,
-    /// Leave `robot.segment_rest_length_m` out of the sidecar, so `analyze` estimates the
-    /// rest length from the data (by default the sidecar records the true spacing).
+    /// Leave `robot.segment_rest_length_m` out of the sidecar, so `analyze` uses its
+    /// default, the design spacing (by default the sidecar records the true spacing).
     #[arg(long)]
     pub estimate_rest_length: bool,
     /// Flip x so the robot travels toward -x in the file (sidecar keeps `x_sign = "auto"`).

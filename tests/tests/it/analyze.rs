@@ -268,3 +268,79 @@ fn synth_takes_geometry_from_a_sidecar() {
         "{clip}"
     );
 }
+
+// Guards issue 14 item 1: with a default sidecar (no `segment_rest_length_m`) strain and
+// wave speed share the design spacing, so the measured-strain fit (Fig. 34) recovers the
+// motion's Q_strain * Q_slip within 0.03, clipped or not; the data's own estimate is kept
+// beside it and its disagreement is a warning naming a strain floor.
+#[test]
+fn measured_strain_fit_with_default_sidecar() {
+    let dir = tempfile::tempdir().expect("tmp");
+    for (q_strain, q_slip, floor) in [
+        (0.54, 0.09, Some(0.35)),
+        (0.6, 0.15, None),
+        (0.5, 0.2, Some(0.6)),
+    ] {
+        let csv = dir.path().join(format!("t{q_strain}.csv"));
+        let (qs, qp) = (q_strain.to_string(), q_slip.to_string());
+        let floor_s = floor.map(|f: f64| f.to_string());
+        let mut args = vec![
+            "synth",
+            "--out",
+            csv.to_str().expect("utf8"),
+            "--q-strain",
+            &qs,
+            "--q-slip",
+            &qp,
+            "--noise-mm",
+            "0.5",
+            "--fps",
+            "100",
+            "--duration-s",
+            "20",
+            "--seed",
+            "5",
+            "--estimate-rest-length",
+        ];
+        if let Some(f) = &floor_s {
+            args.extend(["--eps-floor", f.as_str()]);
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = dir.path().join(format!("out{q_strain}"));
+        let o = run(&[
+            "analyze",
+            csv.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+            "--no-rrd",
+            "--no-report",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(
+            stdout(&o).contains("a strain floor is the likely cause"),
+            "{}",
+            stdout(&o)
+        );
+        let fit = fit_json(&out.join(format!("t{q_strain}")));
+        let got = fit["variants"]["measured_strain"]["q_slip"]["value"]
+            .as_f64()
+            .expect("q_slip");
+        let want = q_strain * q_slip;
+        assert!(
+            (got - want).abs() < 0.03,
+            "{q_strain}/{q_slip}: {got} vs {want}"
+        );
+        assert_eq!(fit["segment_rest_length"]["source"], "design", "{fit}");
+        let value = fit["segment_rest_length"]["value_m"][0]
+            .as_f64()
+            .expect("value");
+        assert!((value - 0.0275).abs() < 1e-12, "{value}");
+        assert!(
+            fit["segment_rest_length"]["estimated_m"][0]
+                .as_f64()
+                .expect("est")
+                > 0.0275
+        );
+    }
+}
