@@ -7,7 +7,7 @@ use peristalsis_models::RobotGeometry;
 use peristalsis_models::fit::{
     self, FitOptions, FitProblem, FitResult, MarkerSeries, MeasuredStrainFit, Variant,
 };
-use peristalsis_reports::{Estimate, FitRow, ThesisReference, TrialSummary};
+use peristalsis_reports::{Estimate, FitRow, Stance, ThesisReference, TrialSummary};
 use serde_json::{Value, json};
 
 use crate::derive::{self, DeriveOptions, Derived, RestLengthSource, geometry_from_meta};
@@ -175,6 +175,17 @@ pub fn analyze_loaded(
 }
 
 impl Analysis {
+    /// For a converged clipped fit: the velocity of a foot at the clipping plane,
+    /// `V_wave Q_strain (eps_floor - Q_slip)` (m/s), and the net slip `Q_slip - eps_floor`.
+    pub fn stance(&self, f: &fit::FitResult) -> Option<(f64, f64)> {
+        let floor = f.params.eps_floor.filter(|_| f.converged())?;
+        let v_wave = self.geometry.wavelength_m() * f.params.cam_frequency_hz;
+        Some((
+            v_wave * f.params.q_strain * (floor - f.params.q_slip),
+            f.params.q_slip - floor,
+        ))
+    }
+
     /// Trial id.
     pub fn trial_id(&self) -> &str {
         &self.trial.tracks.trial
@@ -261,6 +272,10 @@ impl Analysis {
                     r2_velocity: f.r2_velocity,
                     model_speed_mps: model_speed,
                     iterations: f.iterations,
+                    stance: self.stance(f).map(|(velocity_mps, net_slip)| Stance {
+                        velocity_mps,
+                        net_slip,
+                    }),
                 }
             })
             .collect();
@@ -280,6 +295,7 @@ impl Analysis {
                 r2_velocity: m.r2_velocity,
                 model_speed_mps: None,
                 iterations: 0,
+                stance: None,
             },
             MeasuredOutcome::Failed(reason) => FitRow {
                 variant: "measured_strain".into(),
@@ -293,6 +309,7 @@ impl Analysis {
                 r2_velocity: f64::NAN,
                 model_speed_mps: None,
                 iterations: 0,
+                stance: None,
             },
         });
         rows
@@ -359,6 +376,9 @@ impl Analysis {
                         "rmse_velocity_mps": num(f.rmse_velocity_mps),
                         "r2_position": num(f.r2_position),
                         "r2_velocity": num(f.r2_velocity),
+                        // Clipped fits: what the plane does to a foot at it (README, Fit).
+                        "stance_velocity_mps": self.stance(f).map(|(v, _)| num(v)),
+                        "net_slip": self.stance(f).map(|(_, n)| num(n)),
                         "iterations": f.iterations,
                         "evaluations": f.evaluations,
                         "n_samples": f.n_samples,

@@ -217,6 +217,15 @@ pub fn fit_rows(fit: &Value) -> Vec<FitRow> {
             r2_velocity: f(&v["r2_velocity"]),
             model_speed_mps: v["model_mean_speed_mps"].as_f64(),
             iterations: v["iterations"].as_u64().unwrap_or(0),
+            stance: match (v["stance_velocity_mps"].as_f64(), v["net_slip"].as_f64()) {
+                (Some(velocity_mps), Some(net_slip)) if converged => {
+                    Some(peristalsis_reports::Stance {
+                        velocity_mps,
+                        net_slip,
+                    })
+                }
+                _ => None,
+            },
         });
     }
     rows

@@ -394,14 +394,34 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
         ),
     });
     let (qs, qp) = both_q(fixture);
+    // A slip factor below 0 is no slip at all but a body pushed forward: the check must be
+    // able to fail on it (it passed with Q_slip = -0.037 when it only asked Q_slip < Q_strain).
     out.push(Check {
         figure: format!(
-            "Fig. 36: second prototype Q_strain, Q_slip (fit `both`; fixture {DEFAULT_FIXTURE}, synthetic: truth 0.54, 0.09 with a 0.35 clipping plane)"
+            "Fig. 36 left: second prototype Q_strain, Q_slip (fit `both`; fixture {DEFAULT_FIXTURE}, synthetic: truth 0.54, 0.09 with a 0.35 clipping plane)"
         ),
-        thesis: "0.54, 0.30".into(),
+        thesis: "0.54, 0.3".into(),
         ours: format!("{}, {}", fmt(qs, 3), fmt(qp, 3)),
-        criterion: "Q_slip < Q_strain (less slip than strain loss)".into(),
-        pass: eval(qp < qs, finite_all(&[qs, qp])),
+        criterion: "0 <= Q_slip < Q_strain (some slip, less than the strain loss)".into(),
+        pass: eval((0.0..qs).contains(&qp), finite_all(&[qs, qp])),
+    });
+    let (cs, cp) = fixture
+        .and_then(|r| r.fit("both_clip"))
+        .filter(|f| f.failure.is_none())
+        .map_or((f64::NAN, f64::NAN), |f| {
+            (
+                f.q_strain.map_or(f64::NAN, |e| e.value),
+                f.q_slip.map_or(f64::NAN, |e| e.value),
+            )
+        });
+    out.push(Check {
+        figure: format!(
+            "Fig. 36 right: Q_slip with the clipping plane (fit `both_clip`, fixture {DEFAULT_FIXTURE})"
+        ),
+        thesis: "0.09 (from 0.3 without the plane)".into(),
+        ours: format!("{} (Q_strain {})", fmt(cp, 3), fmt(cs, 3)),
+        criterion: "0 <= Q_slip < Q_strain".into(),
+        pass: eval((0.0..cs).contains(&cp), finite_all(&[cs, cp])),
     });
     out
 }

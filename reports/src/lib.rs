@@ -24,7 +24,8 @@ pub use controller::{
     ControllerReport, ControllerRun, ControllerSweep, WaveMeasures, controller_html,
 };
 pub use markdown::{
-    Estimate, FitRow, ThesisReference, TrialSummary, fit_table_markdown, trial_markdown,
+    Estimate, FitRow, Stance, ThesisReference, TrialSummary, fit_table_markdown, stance_notes,
+    trial_markdown,
 };
 pub use simulation::{SimulationReport, simulation_html};
 pub use trial::{FittedCurve, TrialReport, trial_html};

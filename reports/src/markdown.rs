@@ -36,6 +36,42 @@ pub struct FitRow {
     pub model_speed_mps: Option<f64>,
     /// Solver iterations.
     pub iterations: u64,
+    /// For a converged fit with a clipping plane: what the plane does to a foot at it.
+    pub stance: Option<Stance>,
+}
+
+/// A foot at the clipping plane of a clipped fit: with
+/// `v = V_wave Q_strain (max(eps, eps_floor) - Q_slip)` it moves at
+/// `V_wave Q_strain (eps_floor - Q_slip)`, never standing still unless `eps_floor = Q_slip`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stance {
+    /// Velocity of a foot at the plane, m/s (positive: forward).
+    pub velocity_mps: f64,
+    /// Net slip `Q_slip - eps_floor` (negative: the feet at the plane creep forward).
+    pub net_slip: f64,
+}
+
+/// One sentence per clipped fit: the implied stance velocity and net slip, and how to read
+/// them.
+pub fn stance_notes(rows: &[FitRow]) -> Vec<String> {
+    rows.iter()
+        .filter(|r| r.failure.is_none())
+        .filter_map(|r| {
+            let s = r.stance?;
+            let reading = if s.net_slip < 0.0 {
+                "the feet at the plane creep forward: they never stand still"
+            } else if s.net_slip > 0.0 {
+                "the feet at the plane slip backward"
+            } else {
+                "the feet at the plane stand still"
+            };
+            Some(format!(
+                "`{}`: a foot at the clipping plane moves at {:+.4} m/s = V_wave Q_strain \
+                 (eps_floor - Q_slip); net slip Q_slip - eps_floor = {:+.3} ({reading}).",
+                r.variant, s.velocity_mps, s.net_slip
+            ))
+        })
+        .collect()
 }
 
 /// The thesis results a run is shown beside in its summary and report.
@@ -212,6 +248,9 @@ pub fn fit_table_markdown(rows: &[FitRow], reference: ThesisReference) -> String
             reference.fit(&r.variant)
         );
     }
+    for note in stance_notes(rows) {
+        let _ = writeln!(out, "\n{note}");
+    }
     out
 }
 
@@ -319,6 +358,7 @@ mod tests {
             r2_velocity: 0.9,
             model_speed_mps: Some(0.07),
             iterations: 600,
+            stance: None,
         };
         let table = fit_table_markdown(&[row], ThesisReference::SecondPrototype);
         assert!(table.contains("not converged"));

@@ -304,7 +304,12 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         variant_fits,
         measured_strain,
         fits: fit_table(&s.fits, s.reference),
-        fit_note: "Standard errors assume independent residuals (a lower bound for correlated tracking noise). The clipping plane eps_floor is the strain floor of ch. 10.2.".into(),
+        fit_note: std::iter::once(
+            "Standard errors assume independent residuals (a lower bound for correlated tracking noise). The clipping plane eps_floor is the strain floor of ch. 10.2.".to_owned(),
+        )
+        .chain(crate::markdown::stance_notes(&s.fits))
+        .collect::<Vec<_>>()
+        .join(" "),
         metadata: Table::key_value(
             "metadata",
             ["key", "value"],

@@ -32,6 +32,7 @@ pub fn fit_row(variant: &str, q_strain: f64, q_slip: f64) -> FitRow {
         r2_velocity: 0.91,
         model_speed_mps: Some(0.07),
         iterations: 120,
+        stance: None,
     }
 }
 

@@ -344,3 +344,38 @@ fn measured_strain_fit_with_default_sidecar() {
         );
     }
 }
+
+// Guards issue 14 item 2: a clipped fit reports what its plane does to a foot at it, in
+// fit.json and under the summary's fit table.
+#[test]
+fn clipped_fit_reports_stance_velocity_and_net_slip() {
+    let out = tempfile::tempdir().expect("tmp");
+    let o = run(&[
+        "analyze",
+        "fixtures/p2-semicolon-mm/trial.csv",
+        "--out",
+        out.path().to_str().expect("utf8"),
+        "--no-rrd",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit = fit_json(&out.path().join("trial"));
+    let clip = &fit["variants"]["both_clip"];
+    let value = |k: &str| clip[k]["value"].as_f64().expect(k);
+    let (qs, qp, floor) = (value("q_strain"), value("q_slip"), value("eps_floor"));
+    let v_wave = clip["wave_speed_mps"].as_f64().expect("wave speed");
+    let stance = clip["stance_velocity_mps"].as_f64().expect("stance");
+    let net = clip["net_slip"].as_f64().expect("net slip");
+    // Hand formula: v = V_wave Q_strain (eps_floor - Q_slip); truth 0.54 (0.35 - 0.09) V_wave.
+    assert!(
+        (stance - v_wave * qs * (floor - qp)).abs() < 1e-12,
+        "{stance}"
+    );
+    assert!((net - (qp - floor)).abs() < 1e-12 && net < 0.0, "{net}");
+    assert!(fit["variants"]["both"]["stance_velocity_mps"].is_null());
+    let md = std::fs::read_to_string(out.path().join("trial/summary.md")).expect("summary");
+    assert!(
+        md.contains("`both_clip`: a foot at the clipping plane moves at +")
+            && md.contains("they never stand still"),
+        "{md}"
+    );
+}

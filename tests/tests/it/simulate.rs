@@ -426,7 +426,8 @@ fn reproduce_runs_end_to_end_short() {
         "2 vs 0.92",
         "1.8 vs 4.2",
         "4 measured (prediction not stated)",
-        "0.54, 0.30",
+        "0.54, 0.3",
+        "0.09 (from 0.3 without the plane)",
     ] {
         assert!(md.contains(thesis), "{thesis} missing:\n{md}");
     }
@@ -437,7 +438,7 @@ fn reproduce_runs_end_to_end_short() {
         .lines()
         .filter(|l| l.starts_with("| ") && !l.starts_with("| figure"))
         .collect();
-    assert_eq!(rows.len(), 7, "{md}");
+    assert_eq!(rows.len(), 8, "{md}");
     assert!(
         rows.iter()
             .all(|r| r.ends_with("| pass |") || r.ends_with("| FAIL |")),
@@ -455,6 +456,10 @@ fn reproduce_runs_end_to_end_short() {
         rows[2]
     );
     assert!(rows[4].ends_with("| pass |"), "peak strain: {}", rows[4]);
+    // Fig. 36 (issue 14 item 2): the unclipped fit of the clipped fixture gives a negative
+    // slip, which the check now fails; the clipped fit passes.
+    assert!(rows[6].ends_with("| FAIL |"), "Fig. 36 left: {}", rows[6]);
+    assert!(rows[7].ends_with("| pass |"), "Fig. 36 right: {}", rows[7]);
     // The rigid reference: one row per wave count, its speeds in Fig. 31's order.
     let rigid_speeds: Vec<f64> = rigid
         .lines()
