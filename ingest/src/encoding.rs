@@ -149,8 +149,8 @@ pub(crate) fn decode<'a>(bytes: &'a [u8], path: &Path) -> Result<Decoded<'a>, In
         .char_indices()
         .find(|&(_, c)| c.is_control() && !matches!(c, '\t' | '\n' | '\r'))
     {
-        // Windows-1252 decodes byte for byte below 0x80, so the char offset of an ASCII
-        // control character is its byte offset in the file.
+        // Windows-1252 has one byte per character: the file offset is the number of
+        // characters before this one.
         let (line, column) = line_column(&text[..offset]);
         let byte_offset = byte_offset_1252(&text, offset);
         return Err(IngestError::NotText {

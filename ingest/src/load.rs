@@ -616,19 +616,20 @@ fn body_slots(markers: &[String], column_order: &[String]) -> Option<Vec<usize>>
     }
 }
 
+/// Median (mean of the two middle values for an even count), reordering `values`; `None`
+/// if empty.
 pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
-    values.sort_by(f64::total_cmp);
     let n = values.len();
     if n == 0 {
         return None;
     }
-    let hi = values.get(n / 2).copied()?;
+    // Selection, not a sort: linear, which glitch screening needs on every column.
+    let (below, &mut hi, _) = values.select_nth_unstable_by(n / 2, f64::total_cmp);
     if n % 2 == 1 {
-        Some(hi)
-    } else {
-        let lo = values.get(n / 2 - 1).copied()?;
-        Some(lo + (hi - lo) / 2.0)
+        return Some(hi);
     }
+    let lo = below.iter().copied().max_by(f64::total_cmp)?;
+    Some(lo + (hi - lo) / 2.0)
 }
 
 /// Mean as the sum of `v / n`, which cannot overflow for finite values; `None` if empty.

@@ -729,6 +729,18 @@ impl<'p> Reader<'p> {
         Ok(true)
     }
 
+    /// Whether a record with `opcode` is to be parsed; a record that is not is only
+    /// noted (indexes, summary records) or skipped ([`record_use`]).
+    fn wants_parse(&mut self, opcode: u8) -> bool {
+        match record_use(opcode) {
+            RecordUse::Parse => return true,
+            RecordUse::Index => self.info.indexed = true,
+            RecordUse::Summary => self.info.has_summary = true,
+            RecordUse::Skip => {}
+        }
+        false
+    }
+
     fn chunk_records(
         &mut self,
         body: &[u8],
@@ -780,13 +792,7 @@ impl<'p> Reader<'p> {
                     "the chunk ends in the middle of a record".into(),
                 ));
             };
-            match record_use(opcode) {
-                RecordUse::Parse => {}
-                RecordUse::Index => self.info.indexed = true,
-                RecordUse::Summary => self.info.has_summary = true,
-                RecordUse::Skip => {}
-            }
-            if !matches!(record_use(opcode), RecordUse::Parse) {
+            if !self.wants_parse(opcode) {
                 at = end;
                 continue;
             }
@@ -1486,17 +1492,8 @@ pub fn read_mcap<R: Read>(
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 record_no += 1;
                 offset += 9 + data.len() as u64;
-                match record_use(opcode) {
-                    RecordUse::Parse => {}
-                    RecordUse::Index => {
-                        state.info.indexed = true;
-                        continue;
-                    }
-                    RecordUse::Summary => {
-                        state.info.has_summary = true;
-                        continue;
-                    }
-                    RecordUse::Skip => continue,
+                if !state.wants_parse(opcode) {
+                    continue;
                 }
                 let result = match mcap::parse_record(opcode, data) {
                     Ok(Record::Chunk { header, data }) => {

@@ -28,6 +28,8 @@
 
 use serde::Serialize;
 
+use crate::load::median;
+
 /// Settings of [`screen_columns`]; the defaults are documented on each field.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScreenOptions {
@@ -204,11 +206,11 @@ fn glitches(values: &[Option<f64>], options: &ScreenOptions) -> Vec<AxisGlitch> 
         .step_by(stride)
         .filter_map(|r| Some(possible(values[r])? - possible(values[r - 1])?))
         .collect();
-    let typical = median_in_place(&mut sample).unwrap_or(0.0);
+    let typical = median(&mut sample).unwrap_or(0.0);
     for d in &mut sample {
         *d = (*d - typical).abs();
     }
-    let mad = median_in_place(&mut sample).unwrap_or(0.0);
+    let mad = median(&mut sample).unwrap_or(0.0);
     let limit = (options.n_sigma * 1.4826 * mad).max(options.min_jump_m);
 
     let mut out = Vec::new();
@@ -286,24 +288,6 @@ fn glitches(values: &[Option<f64>], options: &ScreenOptions) -> Vec<AxisGlitch> 
         }
     }
     out
-}
-
-/// Median (mean of the two middle values for an even count); `None` when empty.
-fn median_in_place(values: &mut [f64]) -> Option<f64> {
-    let n = values.len();
-    if n == 0 {
-        return None;
-    }
-    let (_, &mut upper, _) = values.select_nth_unstable_by(n / 2, f64::total_cmp);
-    if n % 2 == 1 {
-        return Some(upper);
-    }
-    let lower = values[..n / 2]
-        .iter()
-        .copied()
-        .max_by(f64::total_cmp)
-        .unwrap_or(upper);
-    Some(lower + (upper - lower) / 2.0)
 }
 
 /// Glitched samples of one marker lying (within the jump floor on both axes) where

@@ -177,13 +177,13 @@ pub fn analyze_loaded(
 impl Analysis {
     /// For a converged clipped fit: the velocity of a foot at the clipping plane,
     /// `V_wave Q_strain (eps_floor - Q_slip)` (m/s), and the net slip `Q_slip - eps_floor`.
-    pub fn stance(&self, f: &fit::FitResult) -> Option<(f64, f64)> {
+    pub fn stance(&self, f: &fit::FitResult) -> Option<Stance> {
         let floor = f.params.eps_floor.filter(|_| f.converged())?;
         let v_wave = self.geometry.wavelength_m() * f.params.cam_frequency_hz;
-        Some((
-            v_wave * f.params.q_strain * (floor - f.params.q_slip),
-            f.params.q_slip - floor,
-        ))
+        Some(Stance {
+            velocity_mps: v_wave * f.params.q_strain * (floor - f.params.q_slip),
+            net_slip: f.params.q_slip - floor,
+        })
     }
 
     /// Trial id.
@@ -272,10 +272,7 @@ impl Analysis {
                     r2_velocity: f.r2_velocity,
                     model_speed_mps: model_speed,
                     iterations: f.iterations,
-                    stance: self.stance(f).map(|(velocity_mps, net_slip)| Stance {
-                        velocity_mps,
-                        net_slip,
-                    }),
+                    stance: self.stance(f),
                 }
             })
             .collect();
@@ -377,8 +374,8 @@ impl Analysis {
                         "r2_position": num(f.r2_position),
                         "r2_velocity": num(f.r2_velocity),
                         // Clipped fits: what the plane does to a foot at it (README, Fit).
-                        "stance_velocity_mps": self.stance(f).map(|(v, _)| num(v)),
-                        "net_slip": self.stance(f).map(|(_, n)| num(n)),
+                        "stance_velocity_mps": self.stance(f).map(|s| num(s.velocity_mps)),
+                        "net_slip": self.stance(f).map(|s| num(s.net_slip)),
                         "iterations": f.iterations,
                         "evaluations": f.evaluations,
                         "n_samples": f.n_samples,

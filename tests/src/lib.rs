@@ -30,6 +30,11 @@ pub fn binary() -> PathBuf {
     profile_dir.join(format!("peristalsis{}", std::env::consts::EXE_SUFFIX))
 }
 
+/// A path as a command-line argument (temporary paths are UTF-8).
+pub fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
 /// Runs the binary with `args` in `cwd`.
 pub fn run_in(cwd: &Path, args: &[&str]) -> Output {
     let bin = binary();

@@ -6,13 +6,9 @@ use std::path::{Path, PathBuf};
 
 use peristalsis_ingest::mcap_io::{McapWriteOptions, write_mcap_file};
 use peristalsis_ingest::{TextEncoding, read_winanalyze_file};
-use peristalsis_tests::{run, stderr, stdout, workspace_root};
+use peristalsis_tests::{run, s, stderr, stdout, workspace_root};
 
 const FIXTURE: &str = "fixtures/p2-semicolon-mm";
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
 
 /// The default trial's export and sidecar, copied into `dir` as `<stem>.csv` and
 /// `<stem>.toml` after `edit` changed the export's text.

@@ -4,15 +4,11 @@
 
 use std::path::Path;
 
-use peristalsis_tests::{run, run_in, stderr, stdout, workspace_root};
+use peristalsis_tests::{run, run_in, s, stderr, stdout, workspace_root};
 
 fn fit_json(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("fit.json")).expect("fit.json");
     serde_json::from_str(&text).expect("json")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf8 path")
 }
 
 // Guards `synth --format mcap` + `analyze`: a synthetic MCAP trial is analyzed like a CSV
