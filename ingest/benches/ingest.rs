@@ -4,10 +4,13 @@
 //! digitiser's output, 100 fps) is written once as a WINanalyze CSV and as MCAP files
 //! (unchunked, uncompressed chunks, zstd, lz4). Each is then read from memory to canonical
 //! tracks (parse + calibration) repeatedly; the median time gives MB/s of file bytes, and for
-//! MCAP also of decoded message bytes (the JSON the reader parses).
+//! MCAP also of decoded message bytes (the JSON the reader parses). The same motion is also
+//! written in each tracker's text layout (DeepLabCut, SLEAP, OSP Tracker, Kinovea, DLTdv8),
+//! and the HDF5 fixtures of `fixtures/trackers/` are read 100 times per run.
 //!
 //! Run: `cargo bench --workspace --profile dev --bench ingest`
-//! (`BENCH_ROWS` sets the frame count, default 100000; `BENCH_RUNS` the repetitions, 7).
+//! (`BENCH_ROWS` sets the frame count, default 100000; `BENCH_RUNS` the repetitions, 7;
+//! `BENCH_ONLY=<text>` runs only the cases whose name contains the text).
 
 use std::io::Cursor;
 use std::path::Path;
@@ -54,6 +57,7 @@ fn export(rows: usize) -> WinAnalyzeExport {
                 .collect(),
             confidence: None,
             individual: None,
+            camera: None,
         })
         .collect();
     WinAnalyzeExport {
@@ -98,6 +102,12 @@ fn time<F: FnMut() -> usize>(runs: usize, mut f: F) -> (Duration, usize) {
     (median(times), frames)
 }
 
+/// Whether case `name` runs: `BENCH_ONLY=<text>` keeps the cases whose name contains it
+/// (for a profiler run of one reader).
+fn selected(name: &str) -> bool {
+    std::env::var("BENCH_ONLY").map_or(true, |only| name.contains(&only))
+}
+
 fn mb_per_s(bytes: usize, d: Duration) -> f64 {
     bytes as f64 / 1e6 / d.as_secs_f64()
 }
@@ -136,6 +146,9 @@ fn deeplabcut_csv(table: &WinAnalyzeExport) -> Vec<u8> {
 
 /// Times a text export read from memory to calibrated tracks and prints its throughput.
 fn text_to_tracks(name: &str, file: &[u8], meta: &TrialMeta, runs: usize, rows: usize) {
+    if !selected(name) {
+        return;
+    }
     let path = Path::new("bench");
     let (d, n) = time(runs, || {
         let raw = read_winanalyze(file, path).expect("read");
@@ -173,6 +186,121 @@ fn sleap_csv(table: &WinAnalyzeExport) -> Vec<u8> {
     out.into_bytes()
 }
 
+/// `table` as an Open Source Physics Tracker data export: `#multi:`, the track-name row,
+/// `t` and `x`, `y` per track (metres, Tracker's 4 significant figures), tab-separated.
+fn tracker_txt(table: &WinAnalyzeExport) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut out = String::from("#multi:\n");
+    for p in &table.points {
+        let _ = write!(out, "\t{}\t", p.name);
+    }
+    out.push_str("\t\nt");
+    for _ in &table.points {
+        out.push_str("\tx\ty");
+    }
+    out.push_str("\t\n");
+    let rows = table.points.first().map_or(0, |p| p.x.len());
+    for r in 0..rows {
+        let _ = write!(out, "{:.3}", r as f64 / 100.0);
+        for p in &table.points {
+            let m = |v: Option<f64>| v.map_or(String::new(), |v| format!("{:.4}", v / 1000.0));
+            let _ = write!(out, "\t{}\t{}", m(p.x[r]), m(p.y[r]));
+        }
+        out.push('\n');
+    }
+    out.into_bytes()
+}
+
+/// `table` as a Kinovea trajectory CSV: every cell quoted, `Time` in seconds, one
+/// `<object>/0/X`, `/Y` pair per marker in pixels.
+fn kinovea_csv(table: &WinAnalyzeExport) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut out = String::from("\"Time\"");
+    for p in &table.points {
+        let _ = write!(out, ",\"{0}/0/X\",\"{0}/0/Y\"", p.name);
+    }
+    out.push_str("\r\n");
+    let rows = table.points.first().map_or(0, |p| p.x.len());
+    for r in 0..rows {
+        let _ = write!(out, "\"{}\"", r as f64 / 100.0);
+        for p in &table.points {
+            let px = |v: Option<f64>| v.map_or(String::new(), |v| format!("\"{:.3}\"", v * 2.0));
+            let _ = write!(out, ",{},{}", px(p.x[r]), px(p.y[r]));
+        }
+        out.push_str("\r\n");
+    }
+    out.into_bytes()
+}
+
+/// `table` as a DLTdv8 xypts file: `<point>_cam1_X`, `_Y` per marker, `%.6f` pixels, `NaN`
+/// gaps, no frame column.
+fn dltdv_csv(table: &WinAnalyzeExport) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let header: Vec<String> = table
+        .points
+        .iter()
+        .map(|p| format!("{0}_cam1_X,{0}_cam1_Y", p.name))
+        .collect();
+    let mut out = header.join(",");
+    out.push('\n');
+    let rows = table.points.first().map_or(0, |p| p.x.len());
+    for r in 0..rows {
+        for (k, p) in table.points.iter().enumerate() {
+            let px =
+                |v: Option<f64>| v.map_or("NaN".to_owned(), |v| format!("{:.6}", v * 2.0 + 1.0));
+            let _ = write!(
+                out,
+                "{}{},{}",
+                if k == 0 { "" } else { "," },
+                px(p.x[r]),
+                px(p.y[r])
+            );
+        }
+        out.push('\n');
+    }
+    out.into_bytes()
+}
+
+/// Times the HDF5 fixtures (`fixtures/trackers/*.h5`, written by PyTables and h5py) read
+/// from memory to calibrated tracks; each is small, so one run reads it 100 times.
+fn hdf5_fixtures(runs: usize) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/trackers");
+    for (name, rate) in [
+        ("deeplabcut_single.h5", 60.0),
+        ("sleap.analysis.h5", 60.0),
+        ("sleap_newer.analysis.h5", 60.0),
+    ] {
+        if !selected(name) {
+            continue;
+        }
+        let file = std::fs::read(dir.join(name)).expect("fixture");
+        let mut meta = TrialMeta {
+            frame_rate_hz: Some(rate),
+            ..TrialMeta::default()
+        };
+        meta.calibration.metres_per_unit = Some(0.0005);
+        let path = Path::new(name);
+        let (d, _) = time(runs, || {
+            (0..100)
+                .map(|_| {
+                    let raw = read_winanalyze(&file, path).expect("read");
+                    trial_from_export(&raw, path, meta.clone(), None)
+                        .expect("tracks")
+                        .tracks
+                        .n_frames()
+                })
+                .sum()
+        });
+        let per_read = d / 100;
+        println!(
+            "{name:<24} {:>5.0} kB file   {:>8.3} ms   {:>6.0} MB/s (target >= 150)",
+            file.len() as f64 / 1e3,
+            per_read.as_secs_f64() * 1e3,
+            mb_per_s(file.len(), per_read)
+        );
+    }
+}
+
 fn main() {
     let rows = env_usize("BENCH_ROWS", 100_000);
     let runs = env_usize("BENCH_RUNS", 7);
@@ -181,7 +309,7 @@ fn main() {
     println!("ingest throughput, {rows} frames x 12 markers, median of {runs} runs, one core");
 
     let csv = write_winanalyze(&table, &WriteOptions::default());
-    text_to_tracks("CSV", &csv, &TrialMeta::default(), runs, rows);
+    text_to_tracks("WINanalyze CSV", &csv, &TrialMeta::default(), runs, rows);
     // The same motion as a DeepLabCut CSV (coords x, y, likelihood; pixels at 3 decimals,
     // likelihoods at pandas' 17 digits), read to calibrated tracks.
     let mut dlc_meta = TrialMeta {
@@ -203,6 +331,22 @@ fn main() {
         runs,
         rows,
     );
+    text_to_tracks(
+        "OSP Tracker data",
+        &tracker_txt(&table),
+        &TrialMeta::default(),
+        runs,
+        rows,
+    );
+    text_to_tracks("Kinovea CSV", &kinovea_csv(&table), &dlc_meta, runs, rows);
+    text_to_tracks(
+        "DLTdv8 xypts CSV",
+        &dltdv_csv(&table),
+        &dlc_meta,
+        runs,
+        rows,
+    );
+    hdf5_fixtures(runs);
 
     let message_bytes = {
         // The JSON payload, as the reader sees it: the unchunked file minus framing.
@@ -245,6 +389,9 @@ fn main() {
             },
         ),
     ] {
+        if !selected(name) {
+            continue;
+        }
         let bytes = write_mcap(Cursor::new(Vec::new()), path, &table, None, None, &options)
             .expect("mcap")
             .into_inner();

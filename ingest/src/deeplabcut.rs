@@ -22,7 +22,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, number_cell, pixel_dialect};
+use crate::tracker_text::{CellAt, number_cell, pixel_dialect, split_cells};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
 
 /// The name of the level row that starts every DeepLabCut CSV.
@@ -341,7 +341,7 @@ pub fn read_deeplabcut(
             row(line, &quoted)?;
         } else {
             fields.clear();
-            fields.extend(text_line.split(',').map(str::trim));
+            split_cells(text_line, b',', &mut fields);
             row(line, &fields)?;
         }
     }
@@ -373,6 +373,7 @@ pub fn read_deeplabcut(
             y: p.y.map(|c| values[c].clone()).unwrap_or_default(),
             confidence: p.likelihood.map(|c| values[c].clone()),
             individual: p.individual.clone(),
+            camera: None,
         })
         .collect();
     let scorer = scorer_row

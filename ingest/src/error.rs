@@ -305,9 +305,10 @@ pub enum IngestError {
     },
     /// Neither a time column nor a frame rate is available.
     #[error(
-        "{path}: cannot compute time: the header (line {header_line}) has no time column, the \
-         export has no `Frame rate:` line above the header, and the sidecar {} has no \
-         `frame_rate_hz`; expected one of them (e.g. `frame_rate_hz = 100`)",
+        "{path}: cannot compute time: {} no time column, the export has no `Frame rate:` line \
+         above the header, and the sidecar {} has no `frame_rate_hz`; expected one of them \
+         (e.g. `frame_rate_hz = 100`)",
+        header_note(*.header_line),
         sidecar_note(.sidecar.as_deref())
     )]
     MissingTime {
@@ -402,15 +403,18 @@ pub enum IngestError {
         /// What is wrong and what was expected.
         message: String,
     },
-    /// A file format that is recognised but not read (yet).
-    #[error("{path}: {format} files are not read; {hint}")]
-    UnsupportedFormat {
+    /// An HDF5 tracker file (DeepLabCut `.h5`, SLEAP `.analysis.h5`) that is damaged or
+    /// not laid out as the tool writes it; `object` names the dataset or attribute.
+    #[error("{path}: {format}, `{object}`: {message}")]
+    Hdf5 {
         /// The file.
         path: PathBuf,
-        /// What it is.
+        /// Which layout it was read as.
         format: &'static str,
-        /// What to do instead.
-        hint: &'static str,
+        /// The HDF5 object (`/tracks`, `/df_with_missing/table`, an attribute) at fault.
+        object: String,
+        /// What is wrong and what was expected.
+        message: String,
     },
     /// A tracker file (DeepLabCut, SLEAP, ...) whose layout is not the tool's.
     #[error("{path}:{line}: not a {format} file as the tool writes it: {message}")]
@@ -440,6 +444,21 @@ pub enum IngestError {
         /// The individuals in the file.
         present: String,
     },
+    /// The sidecar's `camera` is not one of a DLTdv8 file's cameras.
+    #[error(
+        "{path}: camera {camera} (sidecar {}) is not in the file; expected one of: {present}",
+        sidecar_note(.sidecar.as_deref())
+    )]
+    UnknownCamera {
+        /// The file.
+        path: PathBuf,
+        /// The sidecar that named it.
+        sidecar: Option<PathBuf>,
+        /// The camera asked for (1-based).
+        camera: u32,
+        /// The cameras in the file.
+        present: String,
+    },
     /// An MCAP file could not be written.
     #[error("{path}: cannot write MCAP: {message}")]
     McapWrite {
@@ -448,6 +467,15 @@ pub enum IngestError {
         /// Why.
         message: String,
     },
+}
+
+/// Where the columns are named: a text file's header line, or (line 0) a binary file.
+fn header_note(header_line: usize) -> String {
+    if header_line == 0 {
+        "the file has".to_owned()
+    } else {
+        format!("the header (line {header_line}) has")
+    }
 }
 
 /// How an optional sidecar is named in messages.
@@ -491,8 +519,9 @@ impl IngestError {
             | Self::InvalidTable { path, .. }
             | Self::McapWrite { path, .. }
             | Self::TrackerLayout { path, .. }
-            | Self::UnsupportedFormat { path, .. }
-            | Self::UnknownIndividual { path, .. } => path,
+            | Self::Hdf5 { path, .. }
+            | Self::UnknownIndividual { path, .. }
+            | Self::UnknownCamera { path, .. } => path,
         }
     }
 }

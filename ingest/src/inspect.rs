@@ -49,8 +49,10 @@ pub struct MarkerReport {
     pub longest_gap_frames: usize,
     /// Samples screened out as glitches (counted in `gap_frames`).
     pub glitches: usize,
-    /// Mean calibrated x, metres (`None` if no x at all).
+    /// Mean calibrated x, metres (`None` if no x at all or no scale yet).
     pub mean_x_m: Option<f64>,
+    /// Mean x in the file's own unit (pixels for image trackers).
+    pub mean_x_file: Option<f64>,
     /// Mean detection confidence over the samples that have one (None: the format has no
     /// confidence).
     pub mean_confidence: Option<f64>,
@@ -96,7 +98,22 @@ pub struct InspectReport {
     pub extras: Vec<String>,
     /// Warnings of reading and loading.
     pub warnings: Vec<String>,
+    /// What `analyze` still needs before it accepts the file (a scale for pixels, a frame
+    /// rate): the loader's messages. Inspect shows the file anyway, with lengths in file
+    /// units and without a rate.
+    pub needs: Vec<String>,
+    /// Whether the file has no scale yet (mean x is then in file units only).
+    pub uncalibrated: bool,
 }
+
+/// Without a scale, inspect loads a pixel file with 1 unit = 1 mm: the glitch screen's
+/// thresholds (10 mm jumps, 100 m coordinates) become 10 and 100 000 pixels, which suits
+/// pixels; no length in metres is reported.
+const PROVISIONAL_METRES_PER_UNIT: f64 = 1e-3;
+
+/// Without a frame rate, inspect loads the file at 1 frame per second; no rate or duration
+/// is reported.
+const PROVISIONAL_FRAME_RATE_HZ: f64 = 1.0;
 
 /// Count of gap frames and the longest run of them.
 fn gaps(x: &[Option<f64>], y: &[Option<f64>]) -> (usize, usize) {
@@ -140,6 +157,11 @@ impl InspectReport {
                         .find(|(m, _)| m == name)
                         .map_or(0, |(_, n)| *n),
                     mean_x_m: mean(x.iter().flatten().copied()),
+                    mean_x_file: raw
+                        .points
+                        .iter()
+                        .find(|p| &p.name == name)
+                        .and_then(|p| mean(p.x.iter().flatten().copied())),
                     mean_confidence: scores.and_then(|c| mean(c.iter().flatten().copied())),
                     low_confidence: trial
                         .low_confidence
@@ -193,6 +215,8 @@ impl InspectReport {
             screening: trial.screening.clone(),
             extras: raw.extras.iter().map(|e| e.name.clone()).collect(),
             warnings: trial.warnings.clone(),
+            needs: Vec::new(),
+            uncalibrated: false,
         }
     }
 }
@@ -214,10 +238,47 @@ pub fn inspect_with(
         let (trial, raw) = load_mcap(export, Vec::new(), sidecar, options)?;
         return Ok(InspectReport::new(&trial, &raw.table));
     }
-    let (meta, meta_source) = resolve_meta(export, meta_path)?;
+    let (mut meta, meta_source) = resolve_meta(export, meta_path)?;
     let raw = read_winanalyze_file(export)?;
-    let trial = trial_from_export(&raw, export, meta, meta_source)?;
-    Ok(InspectReport::new(&trial, &raw))
+    // A new tracker file has no sidecar yet, and inspect is how a user learns its body
+    // parts to write one: load it with provisional values and say what analyze needs.
+    let mut needs = Vec::new();
+    let (mut uncalibrated, mut no_rate) = (false, false);
+    let trial = loop {
+        match trial_from_export(&raw, export, meta.clone(), meta_source.clone()) {
+            Ok(trial) => break trial,
+            Err(
+                e
+                @ (IngestError::PixelsWithoutCalibration { .. } | IngestError::MissingUnit { .. }),
+            ) if !uncalibrated => {
+                needs.push(e.to_string());
+                uncalibrated = true;
+                meta.calibration.metres_per_unit = Some(PROVISIONAL_METRES_PER_UNIT);
+            }
+            Err(e @ IngestError::MissingTime { .. }) if !no_rate => {
+                needs.push(e.to_string());
+                no_rate = true;
+                meta.frame_rate_hz = Some(PROVISIONAL_FRAME_RATE_HZ);
+            }
+            Err(e) => return Err(e),
+        }
+    };
+    let mut report = InspectReport::new(&trial, &raw);
+    if uncalibrated {
+        report.uncalibrated = true;
+        for m in &mut report.markers {
+            m.mean_x_m = None;
+        }
+        // Its size is in provisional metres.
+        report.screening.worst = None;
+    }
+    if no_rate {
+        report.frame_rate_hz = None;
+        report.frame_rate_source = None;
+        report.duration_s = f64::NAN;
+    }
+    report.needs = needs;
+    Ok(report)
 }
 
 impl fmt::Display for InspectReport {
@@ -228,20 +289,27 @@ impl fmt::Display for InspectReport {
             None => writeln!(f, "sidecar:    (none, defaults)")?,
         }
         writeln!(f, "trial:      {}", self.trial)?;
+        for need in &self.needs {
+            writeln!(f, "not ready:  {need}")?;
+        }
         match &self.format {
             SourceFormat::WinAnalyze(d) => {
                 writeln!(f, "format:     {}", d.format.name())?;
-                writeln!(
-                    f,
-                    "dialect:    {}, separator {}, decimal {}, {}{}, header at line {}{}",
-                    d.encoding,
-                    d.separator,
-                    if d.decimal_comma { "comma" } else { "point" },
-                    d.line_ending,
-                    if d.bom { ", UTF-8 BOM" } else { "" },
-                    d.header_line,
-                    if d.unit_row { ", unit row" } else { "" },
-                )?;
+                if d.format.is_hdf5() {
+                    writeln!(f, "container:  HDF5")?;
+                } else {
+                    writeln!(
+                        f,
+                        "dialect:    {}, separator {}, decimal {}, {}{}, header at line {}{}",
+                        d.encoding,
+                        d.separator,
+                        if d.decimal_comma { "comma" } else { "point" },
+                        d.line_ending,
+                        if d.bom { ", UTF-8 BOM" } else { "" },
+                        d.header_line,
+                        if d.unit_row { ", unit row" } else { "" },
+                    )?;
+                }
                 for title in &d.metadata.title {
                     writeln!(f, "title:      {title}")?;
                 }
@@ -313,7 +381,7 @@ impl fmt::Display for InspectReport {
         }
         writeln!(
             f,
-            "frames:     {} (frame {}..{}, {}), duration {:.6} s",
+            "frames:     {} (frame {}..{}, {}), duration {}",
             self.n_frames,
             self.frame_range.0,
             self.frame_range.1,
@@ -322,7 +390,11 @@ impl fmt::Display for InspectReport {
             } else {
                 "numbered from 0"
             },
-            self.duration_s
+            if self.duration_s.is_finite() {
+                format!("{:.6} s", self.duration_s)
+            } else {
+                "unknown (no frame rate)".to_owned()
+            }
         )?;
         writeln!(
             f,
@@ -349,8 +421,19 @@ impl fmt::Display for InspectReport {
         let scored = self.markers.iter().any(|m| m.mean_confidence.is_some());
         writeln!(
             f,
-            "  {:<width$}  unit  valid  gaps  longest gap  glitches  mean x [m]{}",
+            "  {:<width$}  unit  valid  gaps  longest gap  glitches  {:>10}{}",
             "name",
+            if self.uncalibrated {
+                format!(
+                    "mean x [{}]",
+                    self.markers
+                        .first()
+                        .and_then(|m| m.unit)
+                        .map_or("file unit", Unit::as_str)
+                )
+            } else {
+                "mean x [m]".to_owned()
+            },
             if scored { "  mean conf  low conf" } else { "" }
         )?;
         for m in &self.markers {
@@ -373,8 +456,13 @@ impl fmt::Display for InspectReport {
                 m.gap_frames,
                 m.longest_gap_frames,
                 m.glitches,
-                m.mean_x_m
-                    .map_or_else(|| "-".to_owned(), |x| format!("{x:.4}")),
+                if self.uncalibrated {
+                    m.mean_x_file
+                        .map_or_else(|| "-".to_owned(), |x| format!("{x:.1}"))
+                } else {
+                    m.mean_x_m
+                        .map_or_else(|| "-".to_owned(), |x| format!("{x:.4}"))
+                },
             )?;
         }
         if !self.dropped_points.is_empty() {
@@ -396,8 +484,9 @@ impl fmt::Display for InspectReport {
             "glitches:   {}",
             match self.screening.samples {
                 0 => format!(
-                    "none (no marker jumped {} mm or more away and back)",
-                    crate::screen::ScreenOptions::default().min_jump_m * 1e3
+                    "none (no marker jumped {} {} or more away and back)",
+                    crate::screen::ScreenOptions::default().min_jump_m * 1e3,
+                    if self.uncalibrated { "units" } else { "mm" }
                 ),
                 n => format!(
                     "{n} sample(s) turned into gaps{}",

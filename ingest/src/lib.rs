@@ -9,19 +9,27 @@
 //!   [`Tracks`] in a [`LoadedTrial`].
 //! * [`deeplabcut`] reads DeepLabCut CSV files (pose estimates with likelihoods, labelled
 //!   data), recognised from their content by [`read_winanalyze`].
-//! * [`sleap`] reads SLEAP analysis CSV files, likewise.
+//! * [`sleap`] reads SLEAP analysis CSV files, [`osp_tracker`] Open Source Physics Tracker
+//!   data exports, [`kinovea`] Kinovea trajectory CSVs and [`dltdv`] DLTdv8 xypts files,
+//!   likewise; [`hdf5_pose`] DeepLabCut `.h5` and SLEAP `.analysis.h5` files (pure Rust).
 //! * [`mcap_io`] reads MCAP marker recordings (three schemas) and writes
 //!   `peristalsis.MarkerFrame` files.
 //! * [`inspect`] summarizes an export for `peristalsis inspect`.
 
+mod decimal;
 pub mod deeplabcut;
+pub mod dltdv;
 pub mod encoding;
 pub mod error;
+pub mod hdf5_pose;
 pub mod inspect;
+pub mod kinovea;
 pub mod load;
 pub mod mcap_io;
 pub mod meta;
 pub mod names;
+pub mod osp_tracker;
+pub mod pickle0;
 pub mod screen;
 pub mod sleap;
 mod tracker_text;

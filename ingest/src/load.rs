@@ -210,8 +210,11 @@ pub fn trial_from_export(
         });
     }
 
-    // Several animals (DeepLabCut `individuals`): one is the robot.
-    let candidates = choose_individual(raw, &meta, source, meta_source.as_deref(), &mut warnings)?;
+    // Several cameras (DLTdv8): one view is the trial. Several animals (DeepLabCut
+    // `individuals`, SLEAP tracks): one is the robot.
+    let viewed = choose_camera(raw, &meta, source, meta_source.as_deref(), &mut warnings)?;
+    let candidates =
+        choose_individual(viewed, &meta, source, meta_source.as_deref(), &mut warnings)?;
 
     // Marker selection.
     let selected: Vec<&PointTrack> = match &meta.markers {
@@ -604,11 +607,66 @@ pub fn trial_from_export(
     })
 }
 
+/// The points seen by one camera: for a DLTdv8 file (points digitised in several cameras),
+/// those of the sidecar's `camera` (default 1, with a note naming the others); all points
+/// otherwise.
+fn choose_camera<'a>(
+    raw: &'a WinAnalyzeExport,
+    meta: &TrialMeta,
+    source: &Path,
+    meta_source: Option<&Path>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<&'a PointTrack>, IngestError> {
+    let mut cameras: Vec<u32> = raw.points.iter().filter_map(|p| p.camera).collect();
+    cameras.sort_unstable();
+    cameras.dedup();
+    if cameras.is_empty() {
+        if let Some(wanted) = meta.camera
+            && wanted != 1
+        {
+            warnings.push(format!(
+                "the sidecar names camera {wanted}, but the file has one view only"
+            ));
+        }
+        return Ok(raw.points.iter().collect());
+    }
+    let wanted = meta.camera.unwrap_or(1);
+    if !cameras.contains(&wanted) {
+        return Err(IngestError::UnknownCamera {
+            path: source.to_path_buf(),
+            sidecar: meta_source.map(Path::to_path_buf),
+            camera: wanted,
+            present: cameras
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    if meta.camera.is_none() && cameras.len() > 1 {
+        warnings.push(format!(
+            "the file has points of {} cameras ({}); analysing camera {wanted}: set `camera` \
+             in the sidecar to choose another",
+            cameras.len(),
+            cameras
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    Ok(raw
+        .points
+        .iter()
+        .filter(|p| p.camera.is_none_or(|c| c == wanted))
+        .collect())
+}
+
 /// The points of the robot: for a file with several individuals, those of the sidecar's
 /// `individual` (default the first, with a warning naming the others) plus DeepLabCut's
 /// `single` body parts (scene objects, e.g. a ruler); all points otherwise.
 fn choose_individual<'a>(
-    raw: &'a WinAnalyzeExport,
+    points: Vec<&'a PointTrack>,
     meta: &TrialMeta,
     source: &Path,
     meta_source: Option<&Path>,
@@ -616,7 +674,7 @@ fn choose_individual<'a>(
 ) -> Result<Vec<&'a PointTrack>, IngestError> {
     const SHARED: &str = "single";
     let mut animals: Vec<&str> = Vec::new();
-    for p in &raw.points {
+    for p in &points {
         if let Some(i) = p.individual.as_deref()
             && i != SHARED
             && !animals.contains(&i)
@@ -626,13 +684,13 @@ fn choose_individual<'a>(
     }
     let Some(&first) = animals.first() else {
         if let Some(wanted) = &meta.individual
-            && raw.points.iter().all(|p| p.individual.is_none())
+            && points.iter().all(|p| p.individual.is_none())
         {
             warnings.push(format!(
                 "the sidecar names individual `{wanted}`, but the file has no individuals"
             ));
         }
-        return Ok(raw.points.iter().collect());
+        return Ok(points);
     };
     let chosen = match &meta.individual {
         Some(wanted) => animals
@@ -657,9 +715,8 @@ fn choose_individual<'a>(
             first
         }
     };
-    Ok(raw
-        .points
-        .iter()
+    Ok(points
+        .into_iter()
         .filter(|p| matches!(p.individual.as_deref(), Some(i) if i == chosen || i == SHARED))
         .collect())
 }

@@ -1119,6 +1119,7 @@ impl<'p> Reader<'p> {
                 y: vec![None; n],
                 confidence: None,
                 individual: None,
+                camera: None,
             })
             .collect();
         for (f, row) in frames.rows.iter().enumerate() {

@@ -39,6 +39,9 @@ pub struct TrialMeta {
     /// become gaps before derive. Default 0.6: DeepLabCut's `pcutoff` and the default of
     /// the `movement` package. Formats without a confidence are not affected.
     pub min_confidence: Option<f64>,
+    /// DLTdv8 files digitised in several cameras: the camera (1-based) whose points are
+    /// the trial. Default 1.
+    pub camera: Option<u32>,
 }
 
 /// Default of [`TrialMeta::min_confidence`].
@@ -313,6 +316,12 @@ impl TrialMeta {
             return Err(bad(
                 "min_confidence",
                 "a confidence >= 0 (0 keeps every sample)",
+            ));
+        }
+        if self.camera == Some(0) {
+            return Err(bad(
+                "camera",
+                "a camera number, 1 or more (DLTdv counts from 1)",
             ));
         }
         if c.y_sign != 1.0 && c.y_sign != -1.0 {

@@ -15,7 +15,7 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, number_cell, pixel_dialect};
+use crate::tracker_text::{CellAt, HeaderPoints, Slot, number_cell, pixel_dialect};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
 
 const FORMAT: &str = "SLEAP analysis CSV";
@@ -33,19 +33,10 @@ pub fn is_sleap_csv(text: &str) -> bool {
 /// A cell without surrounding blanks and quotes.
 #[inline]
 fn cell_text(cell: &str) -> &str {
-    let cell = cell.trim();
+    let cell = cell.trim_ascii();
     cell.strip_prefix('"')
         .and_then(|c| c.strip_suffix('"'))
         .unwrap_or(cell)
-}
-
-/// Where one node's values sit.
-#[derive(Debug, Default, Clone)]
-struct NodeColumns {
-    name: String,
-    x: Option<usize>,
-    y: Option<usize>,
-    score: Option<usize>,
 }
 
 /// Reads a SLEAP analysis CSV already decoded to `text`.
@@ -76,7 +67,7 @@ pub fn read_sleap_csv(
         .map(|c| c.trim().trim_matches('"'))
         .collect();
     let width = columns.len();
-    let mut nodes: Vec<NodeColumns> = Vec::new();
+    let mut nodes: HeaderPoints<String> = HeaderPoints::new();
     for (c, name) in columns.iter().enumerate().skip(2) {
         if *name == "instance.score" {
             continue;
@@ -90,20 +81,10 @@ pub fn read_sleap_csv(
                 ),
             ));
         };
-        let k = match nodes.iter().position(|n| n.name == node) {
-            Some(k) => k,
-            None => {
-                nodes.push(NodeColumns {
-                    name: node.to_owned(),
-                    ..NodeColumns::default()
-                });
-                nodes.len() - 1
-            }
-        };
         let slot = match part {
-            "x" => &mut nodes[k].x,
-            "y" => &mut nodes[k].y,
-            "score" => &mut nodes[k].score,
+            "x" => Slot::X,
+            "y" => Slot::Y,
+            "score" => Slot::Score,
             other => {
                 return Err(layout(
                     header_line,
@@ -114,23 +95,23 @@ pub fn read_sleap_csv(
                 ));
             }
         };
-        if slot.replace(c).is_some() {
+        if !nodes.put(node.to_owned(), slot, c) {
             return Err(layout(
                 header_line,
                 format!("field {}: a second `{name}` column", c + 1),
             ));
         }
     }
-    if let Some(n) = nodes.iter().find(|n| n.x.is_none() || n.y.is_none()) {
+    if let Some((node, missing)) = nodes.incomplete() {
         return Err(layout(
             header_line,
             format!(
-                "node `{}` has no {} column; expected `{0}.x` and `{0}.y`",
-                n.name,
-                if n.x.is_none() { ".x" } else { ".y" }
+                "node `{node}` has no .{} column; expected `{node}.x` and `{node}.y`",
+                missing.letter().to_ascii_lowercase()
             ),
         ));
     }
+    let nodes = nodes.0;
 
     // Rows, per track in order of first appearance: (frame, line) and the values of the
     // read columns, flat. Frames are the union over tracks.
@@ -249,12 +230,13 @@ pub fn read_sleap_csv(
                 Some(out)
             };
             points.push(PointTrack {
-                name: node.name.clone(),
+                name: node.key.clone(),
                 unit: Some(Unit::Px),
                 x: column(node.x).unwrap_or_default(),
                 y: column(node.y).unwrap_or_default(),
                 confidence: column(node.score),
                 individual: Some(track.name.clone()),
+                camera: None,
             });
         }
     }

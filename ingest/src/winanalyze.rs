@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::decimal::{parse_comma_number, parse_point_number};
 use crate::error::IngestError;
 
 /// How many non-blank lines are searched for the header row.
@@ -45,6 +46,8 @@ pub enum Separator {
     Tab,
     /// `,` (the decimal must then be a point).
     Comma,
+    /// A single space (OSP Tracker's "space" delimiter; never detected for WINanalyze).
+    Space,
 }
 
 impl Separator {
@@ -57,6 +60,7 @@ impl Separator {
             Separator::Semicolon => b';',
             Separator::Tab => b'\t',
             Separator::Comma => b',',
+            Separator::Space => b' ',
         }
     }
 
@@ -72,6 +76,7 @@ impl fmt::Display for Separator {
             Separator::Semicolon => "`;`",
             Separator::Tab => "tab",
             Separator::Comma => "`,`",
+            Separator::Space => "space",
         })
     }
 }
@@ -356,6 +361,9 @@ pub struct PointTrack {
     /// The animal (DeepLabCut `individuals`, SLEAP track) the point belongs to, for files
     /// with several; `None` otherwise.
     pub individual: Option<String>,
+    /// The camera (1-based) the point was digitised in, for DLTdv8 files (one column pair
+    /// per point and camera); `None` otherwise.
+    pub camera: Option<u32>,
 }
 
 /// What an extra (non-coordinate) column holds.
@@ -695,29 +703,6 @@ fn split_unit(text: &str) -> (&str, Option<&str>) {
         }
     }
     (t, None)
-}
-
-/// Parses `s` as f64 after replacing decimal commas by points, without heap allocation
-/// for ordinary lengths. With `reject_point`, a `.` in `s` makes it invalid (decimal-comma
-/// files have no points).
-#[inline]
-fn parse_comma_number(s: &[u8], reject_point: bool) -> Option<f64> {
-    let mut buf = [0u8; 64];
-    let mut point = false;
-    let mut convert = |c: u8| {
-        point |= c == b'.';
-        if c == b',' { b'.' } else { c }
-    };
-    let value = if let Some(dst) = buf.get_mut(..s.len()) {
-        for (d, &c) in dst.iter_mut().zip(s) {
-            *d = convert(c);
-        }
-        std::str::from_utf8(dst).ok()?.parse().ok()?
-    } else {
-        let owned: Vec<u8> = s.iter().map(|&c| convert(c)).collect();
-        String::from_utf8(owned).ok()?.parse().ok()?
-    };
-    (!(reject_point && point)).then_some(value)
 }
 
 // ------------------------------------------------------------------------------------------
@@ -1213,7 +1198,7 @@ impl RowParser<'_> {
             return Ok(None);
         }
         let value = match self.decimal {
-            Decimal::Point => cell.parse::<f64>().map_err(|_| CellError::NotNumber)?,
+            Decimal::Point => parse_point_number(cell).ok_or(CellError::NotNumber)?,
             Decimal::Comma => parse_comma_number(b, true).ok_or(CellError::NotNumber)?,
             Decimal::Unknown => {
                 let comma = b.contains(&b',');
@@ -1226,7 +1211,7 @@ impl RowParser<'_> {
                     self.decimal = Decimal::Comma;
                     v
                 } else {
-                    let v = cell.parse::<f64>().map_err(|_| CellError::NotNumber)?;
+                    let v = parse_point_number(cell).ok_or(CellError::NotNumber)?;
                     if point {
                         self.decimal = Decimal::Point;
                     }
@@ -1426,15 +1411,9 @@ impl RowParser<'_> {
 /// Values stay in file units; see [`crate::load_trial`] for calibration. Errors name the
 /// file, the 1-based line and column, and what was expected. Never panics.
 pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, IngestError> {
-    // HDF5 (DeepLabCut `.h5`, SLEAP `.analysis.h5`) is binary: say what to export instead
-    // of calling it a text file with control characters.
-    if bytes.starts_with(b"\x89HDF\r\n\x1a\n") {
-        return Err(IngestError::UnsupportedFormat {
-            path: path.to_path_buf(),
-            format: "HDF5 (DeepLabCut .h5, SLEAP .analysis.h5)",
-            hint: "export CSV instead: DeepLabCut writes a .csv beside the .h5 with \
-                   `analyze_videos(..., save_as_csv=True)` or `analyze_videos_converth5_to_csv`",
-        });
+    // HDF5 (DeepLabCut `.h5`, SLEAP `.analysis.h5`) is binary: recognised by its signature.
+    if crate::hdf5_pose::is_hdf5(bytes) {
+        return crate::hdf5_pose::read_hdf5_pose(bytes, path);
     }
     let decoded = crate::encoding::decode(bytes, path)?;
     let (encoding, bom) = (decoded.encoding, decoded.utf8_bom);
@@ -1450,6 +1429,15 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
     }
     if crate::sleap::is_sleap_csv(text) {
         return crate::sleap::read_sleap_csv(text, path, encoding, bom);
+    }
+    if crate::osp_tracker::is_tracker(text) {
+        return crate::osp_tracker::read_tracker(text, path, encoding, bom);
+    }
+    if crate::kinovea::is_kinovea(text) {
+        return crate::kinovea::read_kinovea(text, path, encoding, bom);
+    }
+    if crate::dltdv::is_dltdv(text) {
+        return crate::dltdv::read_dltdv(text, path, encoding, bom);
     }
     let line_ending = match text.find('\n') {
         Some(i) if i > 0 && text.as_bytes().get(i - 1) == Some(&b'\r') => LineEnding::CrLf,
@@ -1645,6 +1633,7 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
             y: take(p.y),
             confidence: None,
             individual: None,
+            camera: None,
         })
         .collect();
     let extras = layout
@@ -1714,6 +1703,17 @@ pub enum TextFormat {
     DeepLabCut,
     /// SLEAP analysis CSV (`track,frame_idx,...`), see [`crate::sleap`].
     SleapCsv,
+    /// Open Source Physics Tracker data export (`t`, `x`, `y` per track), see
+    /// [`crate::osp_tracker`].
+    Tracker,
+    /// Kinovea trajectory CSV (`"Time","<object>/<point>/X",...`), see [`crate::kinovea`].
+    Kinovea,
+    /// DLTdv8 `*xypts.csv` (`pt1_cam1_X,...`), see [`crate::dltdv`].
+    DltDv,
+    /// DeepLabCut `.h5` (pandas `df_with_missing` table), see [`crate::hdf5_pose`].
+    DeepLabCutH5,
+    /// SLEAP analysis HDF5 (`.analysis.h5`), see [`crate::hdf5_pose`].
+    SleapH5,
 }
 
 impl TextFormat {
@@ -1723,13 +1723,27 @@ impl TextFormat {
             Self::WinAnalyze => "winanalyze",
             Self::DeepLabCut => "deeplabcut",
             Self::SleapCsv => "sleap",
+            Self::Tracker => "tracker",
+            Self::Kinovea => "kinovea",
+            Self::DltDv => "dltdv8",
+            Self::DeepLabCutH5 => "deeplabcut-h5",
+            Self::SleapH5 => "sleap-h5",
         }
     }
 
     /// Whether the file's y axis points down (image coordinates): the loader flips it so
     /// that the canonical y points up, before `calibration.y_sign`.
     pub fn y_down(self) -> bool {
-        matches!(self, Self::DeepLabCut | Self::SleapCsv)
+        matches!(
+            self,
+            Self::DeepLabCut | Self::SleapCsv | Self::DltDv | Self::DeepLabCutH5 | Self::SleapH5
+        )
+    }
+
+    /// Whether the file is HDF5, not text (its dialect's separator, encoding and lines
+    /// mean nothing).
+    pub fn is_hdf5(self) -> bool {
+        matches!(self, Self::DeepLabCutH5 | Self::SleapH5)
     }
 }
 

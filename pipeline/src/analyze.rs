@@ -523,6 +523,38 @@ impl Analysis {
         }
     }
 
+    /// Per-marker tracker confidence (scores as read, before the cut-off) and the samples
+    /// the cut-off removed; `None` for formats without scores.
+    fn confidence_summary(&self) -> Option<peristalsis_reports::ConfidenceSummary> {
+        let tracks = &self.trial.tracks;
+        let scores = tracks.confidence.as_ref()?;
+        let markers = tracks
+            .markers
+            .iter()
+            .zip(scores)
+            .map(|(marker, column)| {
+                let values: Vec<f64> = column.iter().flatten().copied().collect();
+                let scored = values.len();
+                peristalsis_reports::MarkerConfidence {
+                    marker: marker.clone(),
+                    scored,
+                    mean: (scored > 0).then(|| values.iter().sum::<f64>() / scored as f64),
+                    min: values.iter().copied().reduce(f64::min),
+                    below_cut: self
+                        .trial
+                        .low_confidence
+                        .iter()
+                        .find(|(m, _)| m == marker)
+                        .map_or(0, |(_, n)| *n),
+                }
+            })
+            .collect();
+        Some(peristalsis_reports::ConfidenceSummary {
+            min_confidence: self.trial.meta.min_confidence(),
+            markers,
+        })
+    }
+
     /// The Markdown summary.
     pub fn summary(&self) -> TrialSummary {
         let d = &self.derived;
@@ -645,6 +677,7 @@ impl Analysis {
             rest_length_note,
             fits: self.fit_rows(),
             reference: self.thesis_reference(),
+            confidence: self.confidence_summary(),
         }
     }
 

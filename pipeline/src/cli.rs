@@ -249,7 +249,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
         Command::Open { dir } => {
-            print!("{}", open_text(&dir)?);
+            out!("{}", open_text(&dir)?);
             Ok(())
         }
         Command::Simulate(args) => crate::simulate::run(&args),
@@ -259,14 +259,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(args) => {
             let written = crate::convert::run(&args)?;
             for path in written {
-                println!("wrote {}", path.display());
+                outln!("wrote {}", path.display());
             }
             Ok(())
         }
         Command::Batch(args) => run_batch(&args),
         Command::Summary(SummaryCommand::Merge { dirs, out }) => {
             let rows = crate::batch::merge_summaries(&dirs, &out)?;
-            println!(
+            outln!(
                 "merged {} trials from {} folders into {}",
                 rows.len(),
                 dirs.len(),
@@ -304,9 +304,9 @@ fn run_analyze(args: &AnalyzeArgs) -> anyhow::Result<()> {
     if args.json {
         let json = serde_json::to_string_pretty(&analysis.fit_json())
             .context("serialising fit results")?;
-        println!("{json}");
+        outln!("{json}");
     } else {
-        print!("{}", short_table(&analysis, &dir));
+        out!("{}", short_table(&analysis, &dir));
     }
     let failed: Vec<&str> = analysis
         .fits
@@ -392,7 +392,7 @@ fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     };
     let started = std::time::Instant::now();
     let report = crate::batch::run_batch(&args.archive, &args.out, &options)?;
-    println!(
+    outln!(
         "{} trials: {} analyzed, {} unchanged, {} failed in {:.1} s; summary: {}",
         report.rows.len(),
         report.analyzed,
@@ -403,7 +403,7 @@ fn run_batch(args: &BatchArgs) -> anyhow::Result<()> {
     );
     if !report.failed.is_empty() {
         for (id, error) in &report.failed {
-            println!("FAILED {id}: {error}");
+            outln!("FAILED {id}: {error}");
         }
         return Err(PipelineError::Analysis {
             path: args.archive.clone(),
@@ -426,7 +426,7 @@ fn run_inspect(args: &InspectArgs) -> anyhow::Result<()> {
             salvage: args.salvage,
         },
     )?;
-    print!("{report}");
+    out!("{report}");
     Ok(())
 }
 

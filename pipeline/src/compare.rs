@@ -933,13 +933,13 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         write_rrd: !args.no_rrd,
     };
     let runs = compare(&args.dirs, &args.out, &options)?;
-    print!(
+    out!(
         "{}",
         comparison_markdown(&options.title, &runs)
             .split("\n## ")
             .next()
             .unwrap_or("")
     );
-    println!("\nresults: {}", args.out.display());
+    outln!("\nresults: {}", args.out.display());
     Ok(())
 }

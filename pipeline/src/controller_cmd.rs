@@ -236,7 +236,7 @@ pub fn run(cmd: &ControllerCommand) -> anyhow::Result<()> {
     match cmd {
         ControllerCommand::Run(args) => {
             let done = run_controller(args)?;
-            print!("{}", done.short_report());
+            out!("{}", done.short_report());
             Ok(())
         }
         ControllerCommand::Sweep(args) => run_sweep(args),
@@ -1157,7 +1157,7 @@ fn run_sweep(args: &ControllerSweepArgs) -> anyhow::Result<()> {
             },
         )
     })?;
-    println!(
+    outln!(
         "controller sweep {id}: {cells} runs of {} steps in {elapsed:.1} s\nresults: {}",
         pa.steps,
         dir.display()

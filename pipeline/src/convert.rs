@@ -140,6 +140,7 @@ fn table_from_tracks(tracks: &Tracks) -> WinAnalyzeExport {
                 y: y.clone(),
                 confidence: None,
                 individual: None,
+                camera: None,
             })
             .collect(),
         extras: Vec::new(),

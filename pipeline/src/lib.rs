@@ -3,6 +3,8 @@
 //! `analyze` = ingest ([`peristalsis_ingest`]) -> [`derive`] -> fit
 //! ([`peristalsis_models::fit`]) -> outputs (Parquet, JSON, Markdown, Rerun `.rrd`).
 
+#[macro_use]
+pub mod stdout;
 pub mod analyze;
 pub mod batch;
 pub mod cli;

@@ -505,8 +505,8 @@ pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
     };
     let controller = controller_presets();
     let outcome = reproduce(&args.out, &options, controller.as_deref())?;
-    print!("{}", reproduce_markdown(&options, &outcome));
-    println!("\nresults: {}", args.out.display());
+    out!("{}", reproduce_markdown(&options, &outcome));
+    outln!("\nresults: {}", args.out.display());
     Ok(())
 }
 

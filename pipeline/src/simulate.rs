@@ -751,7 +751,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let outcome = run_simulation(&params, &id, &args.out, &options)?;
     let d = &outcome.analysis.derived;
     match &outcome.summary {
-        Some(s) => println!(
+        Some(s) => outln!(
             "simulation {id}: {} waves, {} segments, {} s in {:.1} s wall; centre of mass {:.4} m/s = {:.4} body lengths/s, peak strain {:.2} (eq. 6-7 {:.2})",
             params.n_waves,
             params.n_segments,
@@ -762,9 +762,10 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
             s.peak_strain,
             s.predicted_peak_strain
         ),
-        None => println!(
+        None => outln!(
             "simulation {id}: {} s simulated; window after {:.2} s shorter than one cam cycle (no summary)",
-            params.duration_s, outcome.settle_s
+            params.duration_s,
+            outcome.settle_s
         ),
     }
     let rigid = &outcome.rigid;
@@ -775,13 +776,13 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         .map_or_else(String::new, |x| {
             format!("; the simulation reaches {:.0} % of it", 100.0 * x)
         });
-    println!(
+    outln!(
         "rigid no-slip reference (same segments, tallest feet standing): {:.4} body lengths/s, retrograde {:.2}, wavelength length change {:.1} %{share}",
         rigid.speed_body_lengths_per_s,
         rigid.retrograde_ratio,
         100.0 * rigid.wavelength_length_change
     );
-    print!(
+    out!(
         "{}",
         crate::cli::short_table(&outcome.analysis, &outcome.dir)
     );

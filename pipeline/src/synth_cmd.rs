@@ -312,7 +312,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
             .context("serialising the truth")?
             .as_bytes(),
     )?;
-    println!(
+    outln!(
         "wrote {} ({} frames, {} markers)",
         args.out.display(),
         n_frames,
@@ -388,6 +388,7 @@ pub fn to_export(trial: &SynthTrial, layout: &ExportLayout) -> WinAnalyzeExport 
             y: trial.y_m[m].iter().map(|&v| to_file(v, 1.0)).collect(),
             confidence: None,
             individual: None,
+            camera: None,
         })
         .collect();
     let pairs = vec![

@@ -25,8 +25,8 @@ pub use controller::{
 };
 pub use format::estimate as format_estimate;
 pub use markdown::{
-    Estimate, FitRow, Stance, ThesisReference, TrialSummary, fit_table_markdown, stance_notes,
-    trial_markdown,
+    ConfidenceSummary, Estimate, FitRow, MarkerConfidence, Stance, ThesisReference, TrialSummary,
+    fit_table_markdown, stance_notes, trial_markdown,
 };
 pub use simulation::{SimulationReport, simulation_html};
 pub use trial::{FittedCurve, TrialReport, trial_html};

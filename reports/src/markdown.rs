@@ -224,6 +224,71 @@ pub struct TrialSummary {
     pub fits: Vec<FitRow>,
     /// The thesis results shown beside these.
     pub reference: ThesisReference,
+    /// Per-marker detection confidence, for tracker files that score their points
+    /// (DeepLabCut likelihood, SLEAP score); `None` for formats without one.
+    pub confidence: Option<ConfidenceSummary>,
+}
+
+/// How confident the tracker was, per marker, and what the cut-off removed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfidenceSummary {
+    /// The sidecar's `min_confidence` in force.
+    pub min_confidence: f64,
+    /// Markers head first.
+    pub markers: Vec<MarkerConfidence>,
+}
+
+/// One marker's confidence statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerConfidence {
+    /// Marker name.
+    pub marker: String,
+    /// Samples with a score.
+    pub scored: usize,
+    /// Mean score (`None` without any).
+    pub mean: Option<f64>,
+    /// Lowest score.
+    pub min: Option<f64>,
+    /// Samples below the cut-off, which became gaps.
+    pub below_cut: usize,
+}
+
+impl ConfidenceSummary {
+    /// The rows as text cells: marker, scored samples, mean, min, below the cut-off (count
+    /// and share of the scored samples).
+    pub fn rows(&self) -> Vec<[String; 5]> {
+        self.markers
+            .iter()
+            .map(|m| {
+                [
+                    m.marker.clone(),
+                    m.scored.to_string(),
+                    fmt_opt(m.mean, 3, 1.0),
+                    fmt_opt(m.min, 3, 1.0),
+                    if m.scored > 0 {
+                        format!(
+                            "{} ({:.1} %)",
+                            m.below_cut,
+                            100.0 * m.below_cut as f64 / m.scored as f64
+                        )
+                    } else {
+                        m.below_cut.to_string()
+                    },
+                ]
+            })
+            .collect()
+    }
+
+    /// Column headers of [`Self::rows`].
+    pub fn headers(&self) -> [String; 5] {
+        [
+            "marker".into(),
+            "scored samples".into(),
+            "mean score".into(),
+            "lowest score".into(),
+            format!("below {} (gaps)", self.min_confidence),
+        ]
+    }
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize, scale: f64) -> String {
@@ -340,6 +405,15 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
     out.push_str("## Fits (eq. 3-10)\n\n");
     out.push_str(&fit_table_markdown(&s.fits, s.reference));
     out.push('\n');
+    if let Some(c) = &s.confidence {
+        out.push_str("## Tracker confidence\n\n");
+        let _ = writeln!(out, "| {} |", c.headers().join(" | "));
+        out.push_str("|---|---|---|---|---|\n");
+        for row in c.rows() {
+            let _ = writeln!(out, "| {} |", row.join(" | "));
+        }
+        out.push('\n');
+    }
     out.push_str("## Metadata\n\n");
     for (k, v) in &s.metadata {
         let _ = writeln!(out, "- {k}: {v}");

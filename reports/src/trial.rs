@@ -62,6 +62,8 @@ pub(crate) struct TrialPage {
     pub measured_strain: Figure,
     pub fits: Table,
     pub fit_note: String,
+    /// Per-marker tracker confidence; `None` for formats without scores.
+    pub confidence: Option<Table>,
     pub metadata: Table,
 }
 
@@ -312,8 +314,26 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         .chain(crate::markdown::stance_notes(&s.fits))
         .collect::<Vec<_>>()
         .join(" "),
+        confidence: s.confidence.as_ref().map(confidence_table),
         metadata: Table::key_value("metadata", ["key", "value"], &s.metadata, "No metadata."),
     })
+}
+
+/// The per-marker confidence table: numbers right-aligned, marker names as text.
+fn confidence_table(c: &crate::markdown::ConfidenceSummary) -> Table {
+    let headers = c.headers();
+    let headers: Vec<&str> = headers.iter().map(String::as_str).collect();
+    let mut t = Table::new("confidence", &headers, "No scored markers.");
+    t.rows = c
+        .rows()
+        .into_iter()
+        .map(|[marker, rest @ ..]| {
+            std::iter::once(Cell::text(marker))
+                .chain(rest.into_iter().map(Cell::num))
+                .collect()
+        })
+        .collect();
+    t
 }
 
 fn motion_table(s: &TrialSummary) -> Table {

@@ -323,6 +323,7 @@ pub fn case() -> impl Strategy<Value = Case> {
                                 y: y.clone(),
                                 confidence: None,
                                 individual: None,
+                                camera: None,
                             })
                             .collect();
                         let time = time.clone().map(|(unit, start, steps)| TimeColumn {

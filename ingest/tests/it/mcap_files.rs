@@ -223,6 +223,7 @@ pub(crate) fn small_table(rows: usize) -> WinAnalyzeExport {
                 y: (0..rows).map(|i| Some((i % 7) as f64)).collect(),
                 confidence: None,
                 individual: None,
+                camera: None,
             })
             .collect(),
         extras: Vec::new(),
@@ -621,6 +622,7 @@ proptest! {
                 y: (0..rows).map(|_| value()).collect(),
                 confidence: None,
                 individual: None,
+                camera: None,
             })
             .collect();
         let mut t = 0u64;

@@ -37,6 +37,7 @@ fn big_export(rows: usize, points: usize) -> WinAnalyzeExport {
                 y: (0..rows).map(|_| Some(next())).collect(),
                 confidence: None,
                 individual: None,
+                camera: None,
             })
             .collect(),
         extras: Vec::new(),

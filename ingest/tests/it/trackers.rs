@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use peristalsis_ingest::{
-    IngestError, TextFormat, TrialMeta, WinAnalyzeExport, read_winanalyze, read_winanalyze_file,
-    trial_from_export,
+    IngestError, PointTrack, TextFormat, TrialMeta, WinAnalyzeExport, read_winanalyze,
+    read_winanalyze_file, trial_from_export,
 };
 use proptest::prelude::*;
 
@@ -52,7 +52,7 @@ fn point<'a>(
     export: &'a WinAnalyzeExport,
     bodypart: &str,
     individual: Option<&str>,
-) -> &'a peristalsis_ingest::PointTrack {
+) -> &'a PointTrack {
     export
         .points
         .iter()
@@ -62,9 +62,28 @@ fn point<'a>(
         .unwrap_or_else(|| panic!("no body part `{bodypart}` ({individual:?})"))
 }
 
+/// The point of an expected-JSON key: `individual/bodypart` for files with individuals,
+/// else the body part.
+fn by_bodypart<'a>(export: &'a WinAnalyzeExport, key: &str) -> &'a PointTrack {
+    match key.split_once('/') {
+        Some((individual, bodypart)) => point(export, bodypart, Some(individual)),
+        None => point(export, key, None),
+    }
+}
+
 /// Reads fixture `name` and compares it with what the tool's own Python reader returned
 /// (its `.expected.json`): frames, every body part, coordinate and score.
 fn matches_expected(name: &str, format: TextFormat) {
+    matches_expected_by(name, format, by_bodypart);
+}
+
+/// [`matches_expected`] with the tool's own naming of points (`find` maps a key of the
+/// expected JSON to the point read); also the time column where the file has one.
+fn matches_expected_by(
+    name: &str,
+    format: TextFormat,
+    find: impl for<'a> Fn(&'a WinAnalyzeExport, &str) -> &'a PointTrack,
+) {
     let want = expected(name);
     let export = read_winanalyze_file(&fixture(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
     assert_eq!(export.dialect.format, format, "{name}");
@@ -74,17 +93,28 @@ fn matches_expected(name: &str, format: TextFormat) {
         .iter()
         .filter_map(|v| v.as_u64().map(|f| f as u32))
         .collect();
-    assert_eq!(export.frame.as_deref(), Some(&frames[..]), "{name}: frames");
+    let read_frames = export
+        .frame
+        .clone()
+        .unwrap_or_else(|| (0..export.n_rows() as u32).collect());
+    assert_eq!(read_frames, frames, "{name}: frames");
+    if let Some(times) = want["time_s"].as_array() {
+        let times: Vec<Option<f64>> = times.iter().map(serde_json::Value::as_f64).collect();
+        let read: Vec<Option<f64>> = export
+            .time
+            .as_ref()
+            .unwrap_or_else(|| panic!("{name}: no time column"))
+            .seconds()
+            .into_iter()
+            .map(Some)
+            .collect();
+        assert_close(&read, &times, &format!("{name} time"));
+    }
     let x = &want["x"];
     let keys: Vec<String> = x.as_object().expect("x").keys().cloned().collect();
     assert_eq!(keys.len(), export.points.len(), "{name}: body parts");
     for key in keys {
-        // Keys of files with individuals are `individual/bodypart`.
-        let (individual, bodypart) = match key.split_once('/') {
-            Some((i, b)) => (Some(i), b),
-            None => (None, key.as_str()),
-        };
-        let p = point(&export, bodypart, individual);
+        let p = find(&export, &key);
         assert_close(&p.x, &series(x, &key), &format!("{name} {key} x"));
         assert_close(&p.y, &series(&want["y"], &key), &format!("{name} {key} y"));
         match want["confidence"].get(&key) {
@@ -133,6 +163,50 @@ fn sleap_csv_files_read_as_pandas_reads_them() {
     }
 }
 
+// Guards the three Open Source Physics Tracker fixtures (several tracks with `#multi:`, `;`
+// with decimal comma and CRLF, one track) against the plain parse of the same text.
+#[test]
+fn tracker_files_read_as_written() {
+    let names = fixtures_starting("tracker_osp", ".txt");
+    assert_eq!(names.len(), 3, "Tracker fixtures: {names:?}");
+    for name in names {
+        matches_expected(&name, TextFormat::Tracker);
+    }
+}
+
+// Guards both Kinovea fixtures (`,` and `;` with decimal comma) against Python's csv module:
+// a trajectory (`seg01/0`) is named after its object, a two-point object per point.
+#[test]
+fn kinovea_files_read_as_pythons_csv_reads_them() {
+    let names = fixtures_starting("kinovea", ".csv");
+    assert_eq!(names.len(), 2, "Kinovea fixtures: {names:?}");
+    for name in names {
+        matches_expected_by(&name, TextFormat::Kinovea, |export, key| {
+            let name = key.strip_suffix("/0").unwrap_or(key);
+            point(export, name, None)
+        });
+    }
+}
+
+// Guards both DLTdv8 layouts (`pt1_cam1_X` up to 8.3, named `_U`/`_V` from 8.4): every point
+// of every camera, NaN gaps, frames as rows.
+#[test]
+fn dltdv_files_read_as_written() {
+    let names = fixtures_starting("dltdv8", ".csv");
+    assert_eq!(names.len(), 2, "DLTdv fixtures: {names:?}");
+    for name in names {
+        matches_expected_by(&name, TextFormat::DltDv, |export, key| {
+            let (point, camera) = key.rsplit_once("_cam").expect("key `<point>_cam<j>`");
+            let camera: u32 = camera.parse().expect("camera");
+            export
+                .points
+                .iter()
+                .find(|p| p.name == point && p.camera == Some(camera))
+                .unwrap_or_else(|| panic!("{name}: no `{point}` in camera {camera}"))
+        });
+    }
+}
+
 const SMALL: &str = "scorer,S,S,S,S,S,S,S,S,S\n\
 bodyparts,a,a,a,b,b,b,c,c,c\n\
 coords,x,y,likelihood,x,y,likelihood,x,y,likelihood\n\
@@ -144,6 +218,22 @@ const SMALL_SLEAP: &str = "track,frame_idx,instance.score,a.x,a.y,a.score,b.x,b.
 t,0,nan,300,100,0.9,200,100,0.9,100,100,0.9\n\
 t,1,2.5,301,100,0.4,201,100,1.2,101,100,\n\
 t,2,2.7,302,100,0.9,202,100,0.9,102,100,0.9\n";
+
+const SMALL_TRACKER: &str = "#multi:\n\ta\t\tb\t\tc\t\nt\tx\ty\tx\ty\tx\ty\t\n\
+0.000\t0.300\t0.1\t0.200\t0.1\t0.100\t0.1\n\
+0.100\t0.301\t0.1\t0.201\t0.1\t\t\n\
+0.200\t0.302\t0.1\t0.202\t0.1\t0.102\t0.1\n";
+
+const SMALL_KINOVEA: &str = "\"Time\",\"a/0/X\",\"a/0/Y\",\"b/0/X\",\"b/0/Y\",\"c/0/X\",\"c/0/Y\"\r\n\
+\"0\",\"300\",\"100\",\"200\",\"100\",\"100\",\"100\"\r\n\
+\"0.1\",\"301\",\"100\",\"201\",\"100\",\"101\",\"100\"\r\n\
+\"0.2\",\"302\",\"100\",\"202\",\"100\",,\r\n";
+
+const SMALL_DLTDV: &str = "a_cam1_X,a_cam1_Y,a_cam2_X,a_cam2_Y,b_cam1_X,b_cam1_Y,b_cam2_X,b_cam2_Y,\
+c_cam1_X,c_cam1_Y,c_cam2_X,c_cam2_Y\n\
+300,100,NaN,NaN,200,100,NaN,NaN,100,100,50,9\n\
+301,100,151,8,201,100,101,8,101,100,51,8\n\
+302,100,152,8,202,100,102,8,102,100,52,8\n";
 
 fn load(text: &str, meta: TrialMeta) -> Result<peristalsis_ingest::LoadedTrial, IngestError> {
     let path = Path::new("small.csv");
@@ -204,6 +294,87 @@ fn likelihood_below_the_cut_off_becomes_a_gap() {
     assert!(load(SMALL, keep_all).expect("load").tracks.x_m[0][1].is_some());
 }
 
+// Guards the loading of the manual trackers: Tracker is metres with y up and time from its
+// `t` column; Kinovea is pixels with y up (not flipped); DLTdv is pixels with y down, camera
+// 1 by default (a warning names the others), the sidecar's `camera` picks another, and a
+// camera that is not in the file lists those that are.
+#[test]
+fn tracker_kinovea_and_dltdv_load_calibrated() {
+    let tracker = load(SMALL_TRACKER, TrialMeta::default()).expect("tracker");
+    assert_eq!(tracker.tracks.time_s, [0.0, 0.1, 0.2]);
+    assert_eq!(tracker.tracks.x_m[0][0], Some(0.3));
+    assert_eq!(tracker.tracks.y_m[2][1], None, "empty cells are a gap");
+    assert_eq!(tracker.tracks.y_m[0][0], Some(0.1), "y up stays up");
+    let mut kinovea_meta = TrialMeta::default();
+    kinovea_meta.calibration.metres_per_unit = Some(0.001);
+    let kinovea = load(SMALL_KINOVEA, kinovea_meta).expect("kinovea");
+    assert_eq!(kinovea.tracks.markers, ["a", "b", "c"]);
+    assert!((kinovea.tracks.y_m[0][0].expect("y") - 0.1).abs() < 1e-12);
+    assert_eq!(kinovea.tracks.x_m[2][2], None);
+    let dltdv = load(SMALL_DLTDV, pixel_meta()).expect("dltdv");
+    assert!(
+        (dltdv.tracks.y_m[0][0].expect("y") + 0.05).abs() < 1e-12,
+        "y down flipped"
+    );
+    assert!(
+        dltdv
+            .warnings
+            .iter()
+            .any(|w| w.contains("2 cameras (1, 2)")),
+        "{:?}",
+        dltdv.warnings
+    );
+    let mut second = pixel_meta();
+    second.camera = Some(2);
+    let view2 = load(SMALL_DLTDV, second).expect("camera 2");
+    assert_eq!(view2.tracks.x_m[0][0], None, "NaN in camera 2");
+    assert!((view2.tracks.x_m[0][1].expect("x") - 0.0755).abs() < 1e-12);
+    let mut third = pixel_meta();
+    third.camera = Some(3);
+    let e = load(SMALL_DLTDV, third).expect_err("camera 3");
+    assert!(
+        e.to_string().contains("camera 3") && e.to_string().contains("1, 2"),
+        "{e}"
+    );
+}
+
+// Guards the layout errors of the manual trackers: each names file, line and what was
+// expected.
+#[test]
+fn manual_tracker_layout_errors_name_the_line() {
+    for (text, line, wanted) in [
+        (
+            "#multi:\n\ta\t\tb\t\nt\tx\ty\tv\n0\t1\t2\t3\n",
+            "small.csv:3:",
+            "`b`",
+        ),
+        ("#multi:\n\ta\t\tb\t\n", "small.csv:2:", "column row"),
+        (
+            "\"Time\",\"a/0/X\",\"a/0/Y\",\"b/0/X\"\n\"0\",\"1\",\"2\",\"3\"\n",
+            "small.csv:1:",
+            "`b/0` has no Y",
+        ),
+        (
+            "\"Time\",\"a/0/X\",\"a/0/Y\"\n\"0\",\"1\",\"2\"\n\"x\",\"1\",\"2\"\n",
+            "small.csv:3:",
+            "time code",
+        ),
+        ("a_cam1_X,a_cam1_Y\n1,2\n1,2,3\n", "small.csv:3", "2 fields"),
+        (
+            "a_cam1_X,a_cam1_Y\n1,2\nNaN,z\n",
+            "small.csv:3:",
+            "a_cam1_Y",
+        ),
+    ] {
+        let e = load(text, pixel_meta()).expect_err(text);
+        let message = e.to_string();
+        assert!(
+            message.contains(line) && message.contains(wanted),
+            "{text:?}: {message}"
+        );
+    }
+}
+
 // Guards the messages a user sees: pixels without a scale names both ways to give one; a
 // missing frame rate; an individual that is not in the file lists those that are.
 #[test]
@@ -253,27 +424,74 @@ coords,x,y,x,y,x,y,x,y,x,y,x,y\n\
     );
 }
 
-// Guards the HDF5 answer: a DeepLabCut `.h5` is refused with what to export instead, not
-// read as a damaged text file.
+// Guards the HDF5 readers against the files pandas/PyTables and h5py wrote: the DeepLabCut
+// `.h5` (column labels from PyTables' pickled attributes) and the three SLEAP analysis
+// layouts (legacy transposed, untracked with an empty track_names, sleap-io's `dims`).
 #[test]
-fn hdf5_files_say_to_export_csv() {
-    let e = read_winanalyze_file(&fixture("deeplabcut_single.h5")).expect_err("h5");
-    assert!(matches!(e, IngestError::UnsupportedFormat { .. }), "{e:?}");
-    assert!(e.to_string().contains("save_as_csv=True"), "{e}");
+fn hdf5_files_read_as_pandas_and_h5py_read_them() {
+    matches_expected("deeplabcut_single.h5", TextFormat::DeepLabCutH5);
+    let names = fixtures_starting("sleap", ".h5");
+    assert_eq!(names.len(), 3, "SLEAP HDF5 fixtures: {names:?}");
+    for name in names {
+        matches_expected(&name, TextFormat::SleapH5);
+    }
+}
+
+// Guards damaged HDF5: truncations and byte edits of each fixture give a value or an error
+// that names the file, never a panic or an allocation the file cannot back.
+#[test]
+fn damaged_hdf5_never_panics() {
+    for name in [
+        "deeplabcut_single.h5",
+        "sleap.analysis.h5",
+        "sleap_newer.analysis.h5",
+    ] {
+        let bytes = std::fs::read(fixture(name)).expect("fixture");
+        let path = Path::new("damaged.h5");
+        // A cut after the data the reader needs may still read (it reads lazily).
+        let cuts: Vec<usize> = (8..bytes.len()).step_by(bytes.len() / 97 + 1).collect();
+        let errors = cuts
+            .iter()
+            .filter(|&&cut| read_winanalyze(&bytes[..cut], path).is_err())
+            .count();
+        assert!(
+            errors * 10 >= cuts.len() * 8,
+            "{name}: {errors} of {} truncations refused",
+            cuts.len()
+        );
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        for _ in 0..300 {
+            let mut copy = bytes.clone();
+            for _ in 0..4 {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let at = (state % copy.len() as u64) as usize;
+                copy[at] = (state >> 32) as u8;
+            }
+            match read_winanalyze(&copy, path) {
+                Ok(raw) => {
+                    let _ = trial_from_export(&raw, path, pixel_meta(), None);
+                }
+                Err(e) => assert!(e.to_string().contains("damaged.h5"), "{e}"),
+            }
+        }
+    }
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
-    // Guards the reader against damage: any byte edits of a valid file give a value or an
-    // error, never a panic.
+    // Guards the readers against damage: any byte edits of a valid file of each text
+    // format give a value or an error, never a panic.
     #[test]
     fn mutated_tracker_text_never_panics(
-        sleap in any::<bool>(),
+        which in 0usize..5,
         edits in proptest::collection::vec((0usize..400, any::<u8>()), 1..6),
         cut in 0usize..400,
     ) {
-        let mut bytes = if sleap { SMALL_SLEAP } else { SMALL }.as_bytes().to_vec();
+        let text = [SMALL, SMALL_SLEAP, SMALL_TRACKER, SMALL_KINOVEA, SMALL_DLTDV][which];
+        let mut bytes = text.as_bytes().to_vec();
         for (at, b) in edits {
             let at = at % bytes.len();
             bytes[at] = b;

@@ -69,6 +69,7 @@ pub fn summary(id: &str, n_frames: usize, markers: usize) -> TrialSummary {
             fit_row("both_clip", 0.55, 0.09),
         ],
         reference: ThesisReference::SecondPrototype,
+        confidence: None,
     }
 }
 

@@ -343,3 +343,28 @@ fn trial_ids_never_become_paths_outside_out() {
         .collect();
     assert!(escaped.is_empty(), "written outside --out: {escaped:?}");
 }
+
+// Guards the standard output against a reader that leaves (`peristalsis inspect x | head -1`):
+// the command ends with status 0 and no panic, as `head`'s other writers do.
+#[test]
+fn closed_pipe_ends_quietly() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(peristalsis_tests::binary())
+        .current_dir(workspace_root())
+        .args(["inspect", "fixtures/trackers/deeplabcut_single.csv"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().expect("stdout"))
+        .read_line(&mut first)
+        .expect("first line");
+    assert!(first.starts_with("export:"), "{first}");
+    // The read end is closed here (the reader is dropped) before the rest is written.
+    let output = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(output.status.code(), Some(0), "{err}");
+}

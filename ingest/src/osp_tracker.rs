@@ -1,0 +1,329 @@
+//! Open Source Physics Tracker data exports (`File > Export > Data`).
+//!
+//! ```text
+//! #multi:                                   (only when several tracks are exported)
+//! \tseg01\t\tseg02\t                        (track-name row: a name over each track's columns)
+//! t\tx\ty\tx\ty                             (column row)
+//! 0.000\t0.575\t6.417E-2\t0.545\t6.064E-2
+//! ```
+//!
+//! The delimiter is Tracker's choice of tab (default), comma, semicolon or space; locales
+//! with a decimal comma write `0,575` (never with the comma delimiter). Each name in the
+//! track-name row starts that track's columns, which run to the next name; its `x` and `y`
+//! columns are the point (other columns, such as `v_{x}`, are not read). The first
+//! `t` column is the time in seconds. Values are world units (metres unless the user
+//! calibrated in another unit, then `calibration.metres_per_unit` says which), y up. Frames
+//! are the 0-based data rows; an empty cell is a frame where the track has no position.
+
+use std::path::Path;
+
+use crate::error::IngestError;
+use crate::tracker_text::{CellAt, decimal_cell, split_cells, tracker_dialect};
+use crate::winanalyze::WinAnalyzeExport;
+use crate::winanalyze::{PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit};
+
+const FORMAT: &str = "OSP Tracker data";
+
+/// The line Tracker writes above the header when several tracks are exported.
+const MULTI: &str = "#multi:";
+
+/// Non-blank lines with their 1-based numbers, line endings removed.
+fn lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.split('\n')
+        .enumerate()
+        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l)))
+        .filter(|(_, l)| !l.trim().is_empty())
+}
+
+/// The delimiter of Tracker's column row: the first of tab, `;`, `,` it contains, else a
+/// space.
+fn separator_of(column_row: &str) -> Separator {
+    if column_row.contains('\t') {
+        Separator::Tab
+    } else if column_row.contains(';') {
+        Separator::Semicolon
+    } else if column_row.contains(',') {
+        Separator::Comma
+    } else {
+        Separator::Space
+    }
+}
+
+/// Cells of a row: split on `sep`, ASCII blanks around each cell removed (a Unicode-aware
+/// trim costs a third of the read).
+fn cells(row: &str, sep: Separator) -> impl Iterator<Item = &str> {
+    row.split(char::from(sep.byte())).map(str::trim_ascii)
+}
+
+/// Whether `row` is a column row: first cell `t`, with an `x` and a `y` column.
+fn is_column_row(row: &str) -> bool {
+    let sep = separator_of(row);
+    let mut it = cells(row, sep);
+    it.next() == Some("t") && {
+        let rest: Vec<&str> = it.collect();
+        rest.contains(&"x") && rest.contains(&"y")
+    }
+}
+
+/// Whether `text` starts like a Tracker data export: a `#multi:` line, or a track-name
+/// row (first cell empty) above a column row (`t`, ..., `x`, `y`).
+pub fn is_tracker(text: &str) -> bool {
+    let mut it = lines(text).map(|(_, l)| l);
+    match (it.next(), it.next()) {
+        (Some(first), _) if first.trim() == MULTI => true,
+        (Some(names), Some(columns)) => {
+            let sep = separator_of(columns);
+            cells(names, sep).next() == Some("") && is_column_row(columns)
+        }
+        _ => false,
+    }
+}
+
+/// Where one track's values sit.
+struct TrackColumns {
+    name: String,
+    x: usize,
+    y: usize,
+}
+
+/// Reads a Tracker data export already decoded to `text`.
+pub fn read_tracker(
+    text: &str,
+    path: &Path,
+    encoding: crate::TextEncoding,
+    bom: bool,
+) -> Result<WinAnalyzeExport, IngestError> {
+    let layout = |line: usize, message: String| IngestError::TrackerLayout {
+        path: path.to_path_buf(),
+        line,
+        format: FORMAT,
+        message,
+    };
+    let mut rows = lines(text).peekable();
+    let mut multi = false;
+    if rows.peek().is_some_and(|(_, l)| l.trim() == MULTI) {
+        multi = true;
+        rows.next();
+    }
+    let Some((names_line, names_row)) = rows.next() else {
+        return Err(IngestError::Empty {
+            path: path.to_path_buf(),
+        });
+    };
+    let Some((header_line, column_row)) = rows.next() else {
+        return Err(layout(
+            names_line,
+            "the file ends after the track-name row; expected a column row `t x y ...` \
+             and data rows"
+                .to_owned(),
+        ));
+    };
+    if !is_column_row(column_row) {
+        return Err(layout(
+            header_line,
+            format!(
+                "expected the column row `t`, `x`, `y`, ... under the track names, found `{}`",
+                column_row.chars().take(60).collect::<String>()
+            ),
+        ));
+    }
+    let sep = separator_of(column_row);
+    let mut columns: Vec<&str> = cells(column_row, sep).collect();
+    while columns.last().is_some_and(|c| c.is_empty()) {
+        columns.pop();
+    }
+    let names: Vec<&str> = cells(names_row, sep).collect();
+    let starts: Vec<(usize, &str)> = names
+        .iter()
+        .enumerate()
+        .filter(|(c, n)| !n.is_empty() && *c < columns.len())
+        .map(|(c, n)| (c, *n))
+        .collect();
+    if starts.is_empty() {
+        return Err(layout(
+            names_line,
+            "no track name; expected the name of each track over its columns".to_owned(),
+        ));
+    }
+    let mut tracks: Vec<TrackColumns> = Vec::with_capacity(starts.len());
+    for (k, &(start, name)) in starts.iter().enumerate() {
+        let end = starts.get(k + 1).map_or(columns.len(), |s| s.0);
+        let find = |axis: &str| (start..end).find(|&c| columns[c].eq_ignore_ascii_case(axis));
+        let (Some(x), Some(y)) = (find("x"), find("y")) else {
+            return Err(layout(
+                header_line,
+                format!(
+                    "track `{name}` (fields {}-{end}) has no {} column; expected `x` and `y` \
+                     under each track name",
+                    start + 1,
+                    if find("x").is_none() { "`x`" } else { "`y`" }
+                ),
+            ));
+        };
+        if tracks.iter().any(|t| t.name == name) {
+            return Err(layout(
+                names_line,
+                format!("a second track named `{name}`; expected unique track names"),
+            ));
+        }
+        tracks.push(TrackColumns {
+            name: name.to_owned(),
+            x,
+            y,
+        });
+    }
+    let time_column = columns.iter().position(|c| *c == "t");
+    let body_start = text
+        .split('\n')
+        .take(header_line)
+        .map(|l| l.len() + 1)
+        .sum::<usize>()
+        .min(text.len());
+    let decimal_comma = sep != Separator::Comma && text[body_start..].contains(',');
+    let last_used = tracks
+        .iter()
+        .flat_map(|t| [t.x, t.y])
+        .chain(time_column)
+        .max()
+        .unwrap_or(0);
+
+    let mut time: Vec<f64> = Vec::new();
+    let mut x: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
+    let mut y: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
+    let mut row_lines = Vec::new();
+    let mut fields: Vec<&str> = Vec::with_capacity(columns.len() + 1);
+    for (line, row) in rows {
+        fields.clear();
+        split_cells(row, sep.byte(), &mut fields);
+        if fields.len() <= last_used {
+            return Err(IngestError::RowLength {
+                path: path.to_path_buf(),
+                line,
+                found: fields.len(),
+                expected: columns.len(),
+                header_line,
+            });
+        }
+        let at = |field: usize, header: &'static str| CellAt {
+            path,
+            line,
+            fields: &fields,
+            field,
+            header: (header, ""),
+        };
+        if let Some(c) = time_column {
+            match decimal_cell(fields[c], decimal_comma, &at(c, "t"))? {
+                Some(t) => time.push(t),
+                None => {
+                    return Err(IngestError::InvalidCell {
+                        path: path.to_path_buf(),
+                        line,
+                        column: 1 + fields[..c].iter().map(|f| f.len() + 1).sum::<usize>(),
+                        field: c + 1,
+                        header: "t".into(),
+                        text: fields[c].to_owned(),
+                        expected: "the time of the frame in seconds".into(),
+                    });
+                }
+            }
+        }
+        for (k, track) in tracks.iter().enumerate() {
+            x[k].push(decimal_cell(
+                fields[track.x],
+                decimal_comma,
+                &at(track.x, "x"),
+            )?);
+            y[k].push(decimal_cell(
+                fields[track.y],
+                decimal_comma,
+                &at(track.y, "y"),
+            )?);
+        }
+        row_lines.push(line);
+    }
+    let points: Vec<PointTrack> = tracks
+        .iter()
+        .zip(x.into_iter().zip(y))
+        .map(|(t, (x, y))| PointTrack {
+            name: t.name.clone(),
+            unit: Some(Unit::M),
+            x,
+            y,
+            confidence: None,
+            individual: None,
+            camera: None,
+        })
+        .collect();
+    let mut pairs = vec![("Format".to_owned(), FORMAT.to_owned())];
+    pairs.push((
+        "Tracks".to_owned(),
+        tracks
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    ));
+    let mut warnings = Vec::new();
+    if !multi && tracks.len() > 1 {
+        warnings.push(
+            "several tracks without Tracker's `#multi:` line; read by their names".to_owned(),
+        );
+    }
+    Ok(WinAnalyzeExport {
+        dialect: tracker_dialect(
+            text,
+            (encoding, bom),
+            (sep, decimal_comma),
+            Some(Unit::M),
+            header_line,
+            columns.iter().map(|c| (*c).to_owned()).collect(),
+            pairs,
+            TextFormat::Tracker,
+        ),
+        time: time_column.map(|_| TimeColumn {
+            unit: TimeUnit::S,
+            values: time,
+        }),
+        frame: None,
+        points,
+        extras: Vec::new(),
+        row_lines,
+        warnings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<WinAnalyzeExport, IngestError> {
+        read_tracker(text, Path::new("t.txt"), crate::TextEncoding::Utf8, false)
+    }
+
+    // Guards the layout: `#multi:`, names over their columns, extra columns of a track
+    // skipped, empty cells as gaps, decimal comma with `;`.
+    #[test]
+    fn tracks_by_name_with_gaps_and_decimal_comma() {
+        let text = "#multi:\n;a;;;b;\nt;x;y;v;x;y\n0,0;1,5;2;9;3;4\n0,1;;;9;3,5;4\n";
+        assert!(is_tracker(text));
+        let e = read(text).expect("read");
+        assert!(e.dialect.decimal_comma);
+        assert_eq!(e.points.len(), 2);
+        assert_eq!(e.points[0].name, "a");
+        assert_eq!(e.points[0].x, vec![Some(1.5), None]);
+        assert_eq!(e.points[1].x, vec![Some(3.0), Some(3.5)]);
+        assert_eq!(e.time.expect("t").values, vec![0.0, 0.1]);
+    }
+
+    // Guards the errors: a track without y, a time cell that is not a number.
+    #[test]
+    fn errors_name_line_and_track() {
+        let e = read("\ta\t\tb\nt\tx\ty\tx\n0\t1\t2\t3\n").expect_err("no y");
+        assert!(
+            e.to_string().contains("t.txt:2:") && e.to_string().contains("`b`"),
+            "{e}"
+        );
+        let e = read("\ta\t\nt\tx\ty\n0\t1\t2\nzero\t1\t2\n").expect_err("time");
+        assert!(e.to_string().contains("t.txt:4:"), "{e}");
+    }
+}
