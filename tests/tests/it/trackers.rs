@@ -237,6 +237,84 @@ fn deeplabcut_inspect_and_convert() {
     );
 }
 
+// Guards `convert` on every tracker layout: the MCAP it writes is calibrated (metres, y up,
+// the sidecar's markers and camera applied) and analyses to the fit of the file itself; the
+// Parquet table holds the 12 markers in metres.
+#[test]
+fn every_tracker_converts_to_mcap_with_the_same_fit() {
+    let work = tempfile::tempdir().expect("tmp");
+    for file in [
+        "tracker_osp.txt",
+        "kinovea.csv",
+        "dltdv8_xypts.csv",
+        "sleap.analysis.h5",
+    ] {
+        let input = format!("fixtures/trackers/{file}");
+        let stem = file.split('.').next().unwrap_or(file);
+        let mcap = work.path().join(format!("{stem}.mcap"));
+        let o = run(&["convert", &input, "--to", "mcap", "--out", s(&mcap)]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let parquet = work.path().join(format!("{stem}.parquet"));
+        let o = run(&["convert", &input, "--to", "parquet", "--out", s(&parquet)]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let table = ParquetReader::new(std::fs::File::open(&parquet).expect("parquet"))
+            .finish()
+            .expect("read parquet");
+        let markers = table
+            .column("marker")
+            .expect("marker")
+            .as_materialized_series()
+            .n_unique()
+            .expect("unique");
+        assert_eq!(markers, 12, "{file}: the sidecar's markers");
+        let x = table
+            .column("x_m")
+            .expect("x_m")
+            .f64()
+            .expect("f64")
+            .clone();
+        let (lo, hi) = (x.min().unwrap_or(f64::NAN), x.max().unwrap_or(f64::NAN));
+        assert!(
+            lo > -2.0 && hi < 2.0 && hi - lo > 0.3,
+            "{file}: metres {lo}..{hi}"
+        );
+        let via_mcap = work.path().join(format!("{stem}-mcap"));
+        let o = run(&[
+            "analyze",
+            s(&mcap),
+            "--out",
+            s(&via_mcap),
+            "--no-rrd",
+            "--no-report",
+        ]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let direct = work.path().join(format!("{stem}-direct"));
+        let o = run(&[
+            "analyze",
+            &input,
+            "--out",
+            s(&direct),
+            "--no-rrd",
+            "--no-report",
+        ]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let trial = file.rsplit_once('.').map_or(file, |(t, _)| t);
+        let only = |dir: &Path| -> (f64, f64) {
+            let entry = std::fs::read_dir(dir)
+                .expect("out")
+                .flatten()
+                .find(|e| e.path().join("fit.json").is_file())
+                .unwrap_or_else(|| panic!("{file}: no result in {}", dir.display()));
+            both_fit(&entry.path())
+        };
+        let (a, b) = (only(&via_mcap), both_fit(&direct.join(trial)));
+        assert!(
+            (a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6,
+            "{file}: {a:?} vs {b:?}"
+        );
+    }
+}
+
 // Guards the pixel-calibration error: a DeepLabCut file without a sidecar is exit 2 with a
 // message that shows both ways to give a scale.
 #[test]
