@@ -301,6 +301,47 @@ fn hdf5_fixtures(runs: usize) {
     }
 }
 
+/// Times marker detection and linking on rendered 960 x 360 frames (issue 16's speed
+/// frame; 12 markers moving along the body), one core, no decoding: frames per second.
+fn video_tracking(runs: usize) {
+    use peristalsis_ingest::video::{
+        DetectParams, GreyFrame, LinkParams, RenderParams, background, detect, link, render_frame,
+    };
+    if !selected("video") {
+        return;
+    }
+    let params = RenderParams::default();
+    let frames: Vec<GreyFrame> = (0..40)
+        .map(|f| {
+            let centres: Vec<(f64, f64)> = (0..12)
+                .map(|k| (120.0 + 60.0 * k as f64 + 1.5 * f as f64, 180.0))
+                .collect();
+            render_frame(&params, &centres, f)
+        })
+        .collect();
+    let refs: Vec<&GreyFrame> = frames.iter().collect();
+    let bg = background(&refs).expect("background");
+    let detect_params = DetectParams::new(params.marker_diameter_px);
+    let (d, n) = time(runs, || {
+        let detections: Vec<_> = frames
+            .iter()
+            .map(|f| detect(f, Some(&bg), &detect_params))
+            .collect();
+        link(&detections, &LinkParams::new(12, params.marker_diameter_px))
+            .expect("link")
+            .len()
+    });
+    assert_eq!(n, 12);
+    let per_frame = d / frames.len() as u32;
+    println!(
+        "{:<22} {:>7} frames     {:>8.2} ms/frame {:>6.0} frames/s (target >= 200 on 2 cores, decoding included)",
+        "video detect + link",
+        frames.len(),
+        per_frame.as_secs_f64() * 1e3,
+        1.0 / per_frame.as_secs_f64()
+    );
+}
+
 fn main() {
     let rows = env_usize("BENCH_ROWS", 100_000);
     let runs = env_usize("BENCH_RUNS", 7);
@@ -347,6 +388,7 @@ fn main() {
         rows,
     );
     hdf5_fixtures(runs);
+    video_tracking(runs);
 
     let message_bytes = {
         // The JSON payload, as the reader sees it: the unchunked file minus framing.

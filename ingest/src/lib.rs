@@ -15,6 +15,8 @@
 //! * [`mcap_io`] reads MCAP marker recordings (three schemas) and writes
 //!   `peristalsis.MarkerFrame` files.
 //! * [`inspect`] summarizes an export for `peristalsis inspect`.
+//! * [`video`] finds markers in video frames (detection so far; linking and frame reading
+//!   follow).
 
 mod decimal;
 pub mod deeplabcut;
@@ -34,6 +36,7 @@ pub mod screen;
 pub mod sleap;
 mod tracker_text;
 pub mod tracks;
+pub mod video;
 pub mod winanalyze;
 
 pub use encoding::TextEncoding;

@@ -1,0 +1,14 @@
+//! Marker tracks from trial video (issue 16), in small named steps as trackpy has them:
+//! [`detect`] finds the markers of one frame (background, band-pass, local maxima,
+//! sub-pixel centroid, gates); [`link`] joins the detections of successive frames into one
+//! track per marker (constant-velocity prediction, Hungarian assignment, the order along
+//! the body kept); [`render`] draws synthetic frames with known centres, the ground truth
+//! both are tested against.
+
+pub mod detect;
+pub mod link;
+pub mod render;
+
+pub use detect::{DetectParams, Detection, GreyFrame, Polarity, background, bandpass, detect};
+pub use link::{LinkError, LinkParams, LinkedTrack, assign, link};
+pub use render::{RenderParams, render_frame};

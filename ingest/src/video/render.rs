@@ -1,0 +1,123 @@
+//! Synthetic frames with known marker centres, the ground truth of the detection and
+//! linking tests (and of `synth`'s videos): markers as blurred discs on a textured,
+//! unevenly lit background with sensor noise, rendered deterministically from a seed.
+
+use super::detect::{GreyFrame, Polarity};
+
+/// What a rendered frame looks like.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderParams {
+    /// Frame width, pixels (default 960, the speed target's frame).
+    pub width: usize,
+    /// Frame height, pixels (default 360).
+    pub height: usize,
+    /// Apparent marker diameter, pixels (default 9): the disc radius is 0.3 of it and its
+    /// edge is blurred over about a pixel, so the spot fades out inside this diameter.
+    pub marker_diameter_px: f64,
+    /// Marker contrast against the background, grey levels (default 120).
+    pub contrast: f32,
+    /// Bright or dark markers.
+    pub polarity: Polarity,
+    /// Mean background level, grey levels (default 60 for bright markers).
+    pub background: f32,
+    /// Amplitude of the background texture (sinusoids of 40 to 150 px), grey levels
+    /// (default 15).
+    pub texture: f32,
+    /// Brightness change from the left edge to the right, grey levels (default 30: uneven
+    /// light).
+    pub gradient: f32,
+    /// Standard deviation of the sensor noise, grey levels (default 3).
+    pub noise_sigma: f32,
+}
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        Self {
+            width: 960,
+            height: 360,
+            marker_diameter_px: 9.0,
+            contrast: 120.0,
+            polarity: Polarity::Bright,
+            background: 60.0,
+            texture: 15.0,
+            gradient: 30.0,
+            noise_sigma: 3.0,
+        }
+    }
+}
+
+/// splitmix64: a small, seedable generator for the noise (the same frame for the same
+/// seed on every machine).
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in (0, 1].
+    fn unit(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box-Muller).
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.unit(), self.unit());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// The background without markers or noise at `(x, y)`: level, left-to-right gradient and a
+/// fixed texture (the same in every frame: a static scene).
+fn scene(p: &RenderParams, x: f64, y: f64) -> f64 {
+    let w = p.width.max(1) as f64;
+    let texture = (x / 47.0).sin() * (y / 61.0).cos() + 0.6 * ((x + 2.0 * y) / 151.0).sin();
+    f64::from(p.background)
+        + f64::from(p.gradient) * (x / w - 0.5)
+        + f64::from(p.texture) * texture / 1.6
+}
+
+/// A frame with markers centred at `centres` (pixels, y down; outside ones are cut off),
+/// noise drawn from `seed`.
+pub fn render_frame(p: &RenderParams, centres: &[(f64, f64)], seed: u64) -> GreyFrame {
+    let mut frame = GreyFrame::filled(p.width, p.height, 0.0);
+    for y in 0..p.height {
+        for x in 0..p.width {
+            if let Some(v) = frame.pixels.get_mut(y * p.width + x) {
+                *v = scene(p, x as f64, y as f64) as f32;
+            }
+        }
+    }
+    let radius = 0.3 * p.marker_diameter_px;
+    // Logistic edge of 0.4 px: a disc blurred over about a pixel.
+    let edge = 0.4;
+    let reach = (radius + 8.0 * edge).ceil() as isize;
+    let sign = match p.polarity {
+        Polarity::Bright => 1.0,
+        Polarity::Dark => -1.0,
+    };
+    for &(cx, cy) in centres {
+        let (px, py) = (cx.round() as isize, cy.round() as isize);
+        for y in py - reach..=py + reach {
+            for x in px - reach..=px + reach {
+                if x < 0 || y < 0 || x as usize >= p.width || y as usize >= p.height {
+                    continue;
+                }
+                let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                let cover = 1.0 / (1.0 + ((d - radius) / edge).exp());
+                if let Some(v) = frame.pixels.get_mut(y as usize * p.width + x as usize) {
+                    *v += (sign * f64::from(p.contrast) * cover) as f32;
+                }
+            }
+        }
+    }
+    let mut rng = SplitMix(seed ^ 0x5eed_0f_f4a3e5);
+    for v in &mut frame.pixels {
+        *v += (f64::from(p.noise_sigma) * rng.normal()) as f32;
+    }
+    frame
+}
