@@ -22,7 +22,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, number_cell, pixel_dialect, split_cells};
+use crate::tracker_text::{CellAt, first_content_line, number_cell, pixel_dialect, split_cells};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
 
 /// The name of the level row that starts every DeepLabCut CSV.
@@ -31,8 +31,7 @@ const SCORER: &str = "scorer";
 /// Whether `text` starts like a DeepLabCut CSV: its first non-blank line's first cell is
 /// `scorer`.
 pub fn is_deeplabcut(text: &str) -> bool {
-    text.lines()
-        .find(|l| !l.trim().is_empty())
+    first_content_line(text)
         .and_then(|l| l.split(',').next())
         .is_some_and(|cell| unquote(cell) == SCORER)
 }

@@ -16,7 +16,10 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, HeaderPoints, Slot, number_cell, pixel_dialect, split_cells};
+use crate::tracker_text::{
+    CellAt, HeaderPoints, Slot, content_lines, first_content_line, number_cell, pixel_dialect,
+    split_cells,
+};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
 
 const FORMAT: &str = "DLTdv8 xypts CSV";
@@ -37,12 +40,10 @@ fn point_column(name: &str) -> Option<(&str, u32, char)> {
 /// Whether `text` starts like a DLTdv8 xypts file: every cell of the first line is
 /// `<point>_cam<j>_<X|Y|U|V>`.
 pub fn is_dltdv(text: &str) -> bool {
-    text.lines()
-        .find(|l| !l.trim().is_empty())
-        .is_some_and(|l| {
-            let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
-            cells.clone().count() >= 2 && cells.all(|c| point_column(c).is_some())
-        })
+    first_content_line(text).is_some_and(|l| {
+        let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
+        cells.clone().count() >= 2 && cells.all(|c| point_column(c).is_some())
+    })
 }
 
 /// Reads a DLTdv8 xypts CSV already decoded to `text`.
@@ -58,11 +59,8 @@ pub fn read_dltdv(
         format: FORMAT,
         message,
     };
-    let mut lines = text
-        .split('\n')
-        .enumerate()
-        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l)));
-    let Some((header_line, header)) = lines.find(|(_, l)| !l.trim().is_empty()) else {
+    let mut lines = content_lines(text);
+    let Some((header_line, header)) = lines.next() else {
         return Err(IngestError::Empty {
             path: path.to_path_buf(),
         });
@@ -123,9 +121,6 @@ pub fn read_dltdv(
     let mut row_lines = Vec::new();
     let mut fields: Vec<&str> = Vec::with_capacity(width);
     for (line, row) in lines {
-        if row.trim().is_empty() {
-            continue;
-        }
         fields.clear();
         split_cells(row, b',', &mut fields);
         if fields.len() > width && fields[width..].iter().all(|f| f.is_empty()) {

@@ -144,9 +144,10 @@ impl InspectReport {
             .map(|((k, name), (x, y))| {
                 let scores = tracks.confidence.as_ref().and_then(|c| c.get(k));
                 let (gap_frames, longest_gap_frames) = gaps(x, y);
+                let point = raw.point(name);
                 MarkerReport {
                     name: name.clone(),
-                    unit: raw.point(name).and_then(|p| p.unit),
+                    unit: point.and_then(|p| p.unit),
                     valid_frames: tracks.n_frames() - gap_frames,
                     gap_frames,
                     longest_gap_frames,
@@ -157,11 +158,7 @@ impl InspectReport {
                         .find(|(m, _)| m == name)
                         .map_or(0, |(_, n)| *n),
                     mean_x_m: mean(x.iter().flatten().copied()),
-                    mean_x_file: raw
-                        .points
-                        .iter()
-                        .find(|p| &p.name == name)
-                        .and_then(|p| mean(p.x.iter().flatten().copied())),
+                    mean_x_file: point.and_then(|p| mean(p.x.iter().flatten().copied())),
                     mean_confidence: scores.and_then(|c| mean(c.iter().flatten().copied())),
                     low_confidence: trial
                         .low_confidence

@@ -23,21 +23,15 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, HeaderPoints, Slot, decimal_cell, tracker_dialect};
+use crate::tracker_text::{
+    CellAt, HeaderPoints, Slot, content_lines, decimal_cell, first_content_line, tracker_dialect,
+    unquote,
+};
 use crate::winanalyze::{
     PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit, WinAnalyzeExport,
 };
 
 const FORMAT: &str = "Kinovea trajectories CSV";
-
-/// A cell without blanks and quotes around it.
-#[inline]
-fn unquote(cell: &str) -> &str {
-    let cell = cell.trim_ascii();
-    cell.strip_prefix('"')
-        .and_then(|c| c.strip_suffix('"'))
-        .unwrap_or(cell)
-}
 
 /// `(object, point, axis)` of a coordinate column `<object>/<point>/X`.
 fn coordinate_column(name: &str) -> Option<(&str, &str, char)> {
@@ -54,7 +48,7 @@ fn coordinate_column(name: &str) -> Option<(&str, &str, char)> {
 /// The separator after the first header cell `"Time"`, if the text starts like a Kinovea
 /// trajectory export.
 fn header_separator(text: &str) -> Option<Separator> {
-    let line = text.lines().find(|l| !l.trim().is_empty())?.trim_start();
+    let line = first_content_line(text)?.trim_start();
     let rest = line
         .strip_prefix("\"Time\"")
         .or_else(|| line.strip_prefix("Time"))?;
@@ -85,15 +79,10 @@ fn timecode_seconds(text: &str, decimal_comma: bool) -> Option<f64> {
     }
     for (k, part) in parts.iter().enumerate() {
         let last = k + 1 == parts.len();
-        let value: f64 = if last {
-            let owned;
-            let part = if decimal_comma {
-                owned = part.replace(',', ".");
-                owned.as_str()
-            } else {
-                part
-            };
-            part.parse().ok()?
+        let value: f64 = if last && decimal_comma {
+            crate::decimal::parse_comma_number(part.as_bytes(), false)?
+        } else if last {
+            crate::decimal::parse_point_number(part)?
         } else {
             f64::from(part.parse::<u32>().ok()?)
         };
@@ -122,11 +111,7 @@ pub fn read_kinovea(
             path: path.to_path_buf(),
         });
     };
-    let mut lines = text
-        .split('\n')
-        .enumerate()
-        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l)))
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = content_lines(text);
     let Some((header_line, header)) = lines.next() else {
         return Err(IngestError::Empty {
             path: path.to_path_buf(),

@@ -631,16 +631,19 @@ fn choose_camera<'a>(
         return Ok(raw.points.iter().collect());
     }
     let wanted = meta.camera.unwrap_or(1);
+    let listed = || {
+        cameras
+            .iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     if !cameras.contains(&wanted) {
         return Err(IngestError::UnknownCamera {
             path: source.to_path_buf(),
             sidecar: meta_source.map(Path::to_path_buf),
             camera: wanted,
-            present: cameras
-                .iter()
-                .map(u32::to_string)
-                .collect::<Vec<_>>()
-                .join(", "),
+            present: listed(),
         });
     }
     if meta.camera.is_none() && cameras.len() > 1 {
@@ -648,11 +651,7 @@ fn choose_camera<'a>(
             "the file has points of {} cameras ({}); analysing camera {wanted}: set `camera` \
              in the sidecar to choose another",
             cameras.len(),
-            cameras
-                .iter()
-                .map(u32::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
+            listed()
         ));
     }
     Ok(raw

@@ -18,7 +18,7 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, decimal_cell, split_cells, tracker_dialect};
+use crate::tracker_text::{CellAt, content_lines, decimal_cell, split_cells, tracker_dialect};
 use crate::winanalyze::WinAnalyzeExport;
 use crate::winanalyze::{PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit};
 
@@ -26,14 +26,6 @@ const FORMAT: &str = "OSP Tracker data";
 
 /// The line Tracker writes above the header when several tracks are exported.
 const MULTI: &str = "#multi:";
-
-/// Non-blank lines with their 1-based numbers, line endings removed.
-fn lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    text.split('\n')
-        .enumerate()
-        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l)))
-        .filter(|(_, l)| !l.trim().is_empty())
-}
 
 /// The delimiter of Tracker's column row: the first of tab, `;`, `,` it contains, else a
 /// space.
@@ -68,7 +60,7 @@ fn is_column_row(row: &str) -> bool {
 /// Whether `text` starts like a Tracker data export: a `#multi:` line, or a track-name
 /// row (first cell empty) above a column row (`t`, ..., `x`, `y`).
 pub fn is_tracker(text: &str) -> bool {
-    let mut it = lines(text).map(|(_, l)| l);
+    let mut it = content_lines(text).map(|(_, l)| l);
     match (it.next(), it.next()) {
         (Some(first), _) if first.trim() == MULTI => true,
         (Some(names), Some(columns)) => {
@@ -99,7 +91,7 @@ pub fn read_tracker(
         format: FORMAT,
         message,
     };
-    let mut rows = lines(text).peekable();
+    let mut rows = content_lines(text).peekable();
     let mut multi = false;
     if rows.peek().is_some_and(|(_, l)| l.trim() == MULTI) {
         multi = true;

@@ -15,28 +15,20 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, HeaderPoints, Slot, number_cell, pixel_dialect};
+use crate::tracker_text::{
+    CellAt, HeaderPoints, Slot, content_lines, first_content_line, number_cell, pixel_dialect,
+    unquote,
+};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
 
 const FORMAT: &str = "SLEAP analysis CSV";
 
 /// Whether `text` starts like a SLEAP analysis CSV: a header `track,frame_idx,...`.
 pub fn is_sleap_csv(text: &str) -> bool {
-    text.lines()
-        .find(|l| !l.trim().is_empty())
-        .is_some_and(|l| {
-            let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
-            cells.next() == Some("track") && cells.next() == Some("frame_idx")
-        })
-}
-
-/// A cell without surrounding blanks and quotes.
-#[inline]
-fn cell_text(cell: &str) -> &str {
-    let cell = cell.trim_ascii();
-    cell.strip_prefix('"')
-        .and_then(|c| c.strip_suffix('"'))
-        .unwrap_or(cell)
+    first_content_line(text).is_some_and(|l| {
+        let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
+        cells.next() == Some("track") && cells.next() == Some("frame_idx")
+    })
 }
 
 /// Reads a SLEAP analysis CSV already decoded to `text`.
@@ -52,11 +44,7 @@ pub fn read_sleap_csv(
         format: FORMAT,
         message,
     };
-    let mut lines = text
-        .split('\n')
-        .enumerate()
-        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l)))
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = content_lines(text);
     let Some((header_line, header)) = lines.next() else {
         return Err(IngestError::Empty {
             path: path.to_path_buf(),
@@ -131,7 +119,7 @@ pub fn read_sleap_csv(
     let mut fields: Vec<&str> = Vec::with_capacity(width);
     for (line, row) in lines {
         fields.clear();
-        fields.extend(row.split(',').map(cell_text));
+        fields.extend(row.split(',').map(unquote));
         if fields.len() != width {
             return Err(IngestError::RowLength {
                 path: path.to_path_buf(),

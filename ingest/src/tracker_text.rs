@@ -5,7 +5,26 @@
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::winanalyze::{Dialect, LineEnding, Metadata, Separator, TextFormat, Unit};
+use crate::winanalyze::{Dialect, LineEnding, Lines, Metadata, Separator, TextFormat, Unit};
+
+/// The non-blank lines of `text` with their 1-based numbers, line endings removed.
+pub(crate) fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    Lines::new(text).filter(|(_, l)| !l.trim().is_empty())
+}
+
+/// The first non-blank line of `text` (where every tracker layout is recognised).
+pub(crate) fn first_content_line(text: &str) -> Option<&str> {
+    content_lines(text).next().map(|(_, l)| l)
+}
+
+/// A cell without ASCII blanks and one pair of double quotes around it.
+#[inline]
+pub(crate) fn unquote(cell: &str) -> &str {
+    let cell = cell.trim_ascii();
+    cell.strip_prefix('"')
+        .and_then(|c| c.strip_suffix('"'))
+        .unwrap_or(cell)
+}
 
 /// Which column of a point a header cell names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -198,10 +217,7 @@ pub(crate) fn tracker_dialect(
         decimal_comma,
         encoding,
         bom,
-        line_ending: match text.find('\n') {
-            Some(i) if i > 0 && text.as_bytes().get(i - 1) == Some(&b'\r') => LineEnding::CrLf,
-            _ => LineEnding::Lf,
-        },
+        line_ending: LineEnding::of(text),
         unit,
         unit_row: false,
         header_line,

@@ -92,6 +92,14 @@ pub enum LineEnding {
 }
 
 impl LineEnding {
+    /// The line ending of `text`: its first line break decides.
+    pub fn of(text: &str) -> Self {
+        match text.find('\n') {
+            Some(i) if i > 0 && text.as_bytes().get(i - 1) == Some(&b'\r') => LineEnding::CrLf,
+            _ => LineEnding::Lf,
+        }
+    }
+
     /// The line break characters.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -443,14 +451,14 @@ impl WinAnalyzeExport {
 
 /// Iterates over lines: (1-based number, line without `\n`/`\r\n`), LF or CRLF.
 #[derive(Debug, Clone)]
-struct Lines<'a> {
+pub(crate) struct Lines<'a> {
     text: &'a str,
     pos: usize,
     line_no: usize,
 }
 
 impl<'a> Lines<'a> {
-    fn new(text: &'a str) -> Self {
+    pub(crate) fn new(text: &'a str) -> Self {
         Self {
             text,
             pos: 0,
@@ -1439,10 +1447,7 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
     if crate::dltdv::is_dltdv(text) {
         return crate::dltdv::read_dltdv(text, path, encoding, bom);
     }
-    let line_ending = match text.find('\n') {
-        Some(i) if i > 0 && text.as_bytes().get(i - 1) == Some(&b'\r') => LineEnding::CrLf,
-        _ => LineEnding::Lf,
-    };
+    let line_ending = LineEnding::of(text);
 
     // Header detection: per separator, the first qualifying line; best score wins.
     let mut best: Option<(usize, usize, Separator)> = None; // (score, line, sep)
