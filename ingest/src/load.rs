@@ -438,6 +438,10 @@ pub fn trial_from_export(
             .iter()
             .map(|xs| mean(xs.iter().flatten().copied()))
             .collect();
+        // Ties (no x value at all, or the same mean) go by name: the source order is not a
+        // property of the trial (MCAP lists markers in order of first appearance), and the
+        // same data must load to the same table whatever file it came from.
+        let name = |i: usize| selected.get(i).map(|p| p.name.as_str());
         order.sort_by(|&a, &b| {
             let ma = means.get(a).copied().flatten();
             let mb = means.get(b).copied().flatten();
@@ -447,6 +451,7 @@ pub fn trial_from_export(
                 (None, Some(_)) => std::cmp::Ordering::Greater,
                 (None, None) => std::cmp::Ordering::Equal,
             }
+            .then_with(|| name(a).cmp(&name(b)))
         });
         let empty: Vec<&str> = order
             .iter()
