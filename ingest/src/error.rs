@@ -459,6 +459,17 @@ pub enum IngestError {
         /// The cameras in the file.
         present: String,
     },
+    /// A trial video or frames folder that cannot be read or tracked; `frame` is the
+    /// 0-based frame (or the frame file) at fault when there is one.
+    #[error("{path}{}: {message}", frame_note(.frame.as_deref()))]
+    Video {
+        /// The video file or frames folder.
+        path: PathBuf,
+        /// The frame at fault (`frame 12`, `frame_0012.png`), when there is one.
+        frame: Option<String>,
+        /// What is wrong and what was expected.
+        message: String,
+    },
     /// An MCAP file could not be written.
     #[error("{path}: cannot write MCAP: {message}")]
     McapWrite {
@@ -521,7 +532,12 @@ impl IngestError {
             | Self::TrackerLayout { path, .. }
             | Self::Hdf5 { path, .. }
             | Self::UnknownIndividual { path, .. }
-            | Self::UnknownCamera { path, .. } => path,
+            | Self::UnknownCamera { path, .. }
+            | Self::Video { path, .. } => path,
         }
     }
+}
+
+fn frame_note(frame: Option<&str>) -> String {
+    frame.map(|f| format!(", {f}")).unwrap_or_default()
 }

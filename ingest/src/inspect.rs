@@ -11,7 +11,7 @@ use crate::load::{
     trial_from_export,
 };
 use crate::mcap_io::is_mcap_file;
-use crate::winanalyze::{Unit, WinAnalyzeExport, read_winanalyze_file};
+use crate::winanalyze::{Unit, WinAnalyzeExport};
 
 /// Where the reported frame rate comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -236,7 +236,7 @@ pub fn inspect_with(
         return Ok(InspectReport::new(&trial, &raw.table));
     }
     let (mut meta, meta_source) = resolve_meta(export, meta_path)?;
-    let raw = read_winanalyze_file(export)?;
+    let (raw, _) = crate::load::read_export(export, &meta)?;
     // A new tracker file has no sidecar yet, and inspect is how a user learns its body
     // parts to write one: load it with provisional values and say what analyze needs.
     let mut needs = Vec::new();
@@ -294,6 +294,12 @@ impl fmt::Display for InspectReport {
                 writeln!(f, "format:     {}", d.format.name())?;
                 if d.format.is_hdf5() {
                     writeln!(f, "container:  HDF5")?;
+                } else if d.format == crate::TextFormat::Video {
+                    writeln!(
+                        f,
+                        "tracking:   markers detected and linked in every frame (sidecar \
+                         [tracking]); x, y in pixels, y down"
+                    )?;
                 } else {
                     writeln!(
                         f,

@@ -8,7 +8,8 @@ use crate::mcap_io::{
 };
 use crate::meta::{AxisSign, TrialMeta};
 use crate::screen::{ScreenOptions, ScreenReport, screen_columns};
-use crate::tracks::Tracks;
+use crate::tracks::{PixelTracks, Tracks};
+use crate::video::{VideoTracking, is_video_input, track_video, tracked_export};
 use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
 
 /// What kind of export a trial was read from.
@@ -69,6 +70,9 @@ pub struct LoadedTrial {
     pub warnings: Vec<String>,
     /// The export file.
     pub source: PathBuf,
+    /// For a trial video or frames folder: what tracking found (detections per frame, a
+    /// still, the preview).
+    pub video: Option<Box<VideoTracking>>,
 }
 
 /// Finds and reads the sidecar of `export`: `meta_path` if given (it must exist), else
@@ -122,8 +126,24 @@ pub fn load_trial_with(
         return load_mcap(export, Vec::new(), sidecar, options).map(|(trial, _)| trial);
     }
     let (meta, meta_source) = resolve_meta(export, meta_path)?;
-    let raw = read_winanalyze_file(export)?;
-    trial_from_export(&raw, export, meta, meta_source)
+    let (raw, video) = read_export(export, &meta)?;
+    let mut trial = trial_from_export(&raw, export, meta, meta_source)?;
+    trial.video = video;
+    Ok(trial)
+}
+
+/// The raw table of a text or HDF5 export, or of a trial video tracked with the sidecar's
+/// `[tracking]` settings (then with what tracking found).
+pub fn read_export(
+    export: &Path,
+    meta: &TrialMeta,
+) -> Result<(WinAnalyzeExport, Option<Box<VideoTracking>>), IngestError> {
+    if is_video_input(export) {
+        let video = track_video(export, meta)?;
+        Ok((tracked_export(&video), Some(Box::new(video))))
+    } else {
+        Ok((read_winanalyze_file(export)?, None))
+    }
 }
 
 /// The sidecar of `export` as a metadata layer (path and text): `meta_path` if given, else
@@ -495,6 +515,7 @@ pub fn trial_from_export(
             confidence_sorted.push(std::mem::take(c));
         }
     }
+    let pixels = pixel_columns(&selected, &order, &x_sorted, &y_sorted);
 
     // Frames and time.
     let frame: Vec<u32> = match &raw.frame {
@@ -601,6 +622,7 @@ pub fn trial_from_export(
             x_m: x_sorted,
             y_m: y_sorted,
             confidence: has_confidence.then_some(confidence_sorted),
+            pixels,
         },
         format: SourceFormat::WinAnalyze(raw.dialect.clone()),
         salvaged: None,
@@ -609,7 +631,36 @@ pub fn trial_from_export(
         screening,
         warnings,
         source: source.to_path_buf(),
+        video: None,
     })
+}
+
+/// The image coordinates of a pixel export (every selected point in pixels), in the
+/// markers' final order, with the gaps of the calibrated columns (cut-off, screening); `None`
+/// for exports in other units.
+fn pixel_columns(
+    selected: &[&PointTrack],
+    order: &[usize],
+    x_m: &[Vec<Option<f64>>],
+    y_m: &[Vec<Option<f64>>],
+) -> Option<PixelTracks> {
+    if selected.is_empty() || selected.iter().any(|p| p.unit != Some(Unit::Px)) {
+        return None;
+    }
+    let column = |raw: &[Option<f64>], calibrated: &[Option<f64>]| -> Vec<Option<f64>> {
+        calibrated
+            .iter()
+            .enumerate()
+            .map(|(f, c)| c.and(raw.get(f).copied().flatten()))
+            .collect()
+    };
+    let mut pixels = PixelTracks::default();
+    for (k, &i) in order.iter().enumerate() {
+        let (p, xs, ys) = (selected.get(i)?, x_m.get(k)?, y_m.get(k)?);
+        pixels.x_px.push(column(&p.x, xs));
+        pixels.y_px.push(column(&p.y, ys));
+    }
+    Some(pixels)
 }
 
 /// The points seen by one camera: for a DLTdv8 file (points digitised in several cameras),

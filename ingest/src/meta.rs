@@ -42,6 +42,83 @@ pub struct TrialMeta {
     /// DLTdv8 files digitised in several cameras: the camera (1-based) whose points are
     /// the trial. Default 1.
     pub camera: Option<u32>,
+    /// How markers are found and linked when the trial is a video or a frames folder
+    /// (`peristalsis track`); ignored for marker exports (and not written when default).
+    #[serde(skip_serializing_if = "TrackingMeta::is_default")]
+    pub tracking: TrackingMeta,
+}
+
+/// The sidecar's `[tracking]` table: what the markers look like in the video and how far
+/// they move between frames. Every key is optional.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingMeta {
+    /// Apparent marker diameter in pixels, odd or even, 3 to 201 (default 9). Spots much
+    /// larger than this are removed as background; set it to the size of a marker in a
+    /// frame, rounded up.
+    pub marker_diameter_px: f64,
+    /// `"bright"` (default: white or retro-reflective dots) or `"dark"` markers.
+    pub polarity: crate::video::Polarity,
+    /// Region of interest `[x0, y0, x1, y1]` in pixels (x1, y1 excluded); markers outside
+    /// are ignored. Default: the whole frame.
+    pub roi_px: Option<[usize; 4]>,
+    /// Smallest integrated brightness of a marker after the band-pass (trackpy's
+    /// `minmass`). Default 0: the 6-sigma peak threshold alone decides.
+    pub min_mass: f64,
+    /// Largest eccentricity of a marker, in (0, 1] (default 0.6): longer streaks
+    /// (reflections, strong motion blur) are not markers.
+    pub max_eccentricity: f64,
+    /// Markers on the robot. Default: `robot.n_actuators` (one per actuator).
+    pub n_markers: Option<usize>,
+    /// Largest distance a marker moves from its predicted position between two frames, in
+    /// pixels. Default: twice the marker diameter.
+    pub search_radius_px: Option<f64>,
+    /// Frames sampled evenly over the trial for the median background (default 25).
+    pub background_frames: usize,
+}
+
+impl Default for TrackingMeta {
+    fn default() -> Self {
+        Self {
+            marker_diameter_px: 9.0,
+            polarity: crate::video::Polarity::Bright,
+            roi_px: None,
+            min_mass: 0.0,
+            max_eccentricity: 0.6,
+            n_markers: None,
+            search_radius_px: None,
+            background_frames: 25,
+        }
+    }
+}
+
+impl TrackingMeta {
+    /// Whether every key has its default.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The detection settings these keys give.
+    pub fn detect_params(&self) -> crate::video::DetectParams {
+        let mut p = crate::video::DetectParams::new(self.marker_diameter_px);
+        p.polarity = self.polarity;
+        p.roi = self.roi_px;
+        p.min_mass = self.min_mass;
+        p.max_eccentricity = self.max_eccentricity;
+        p
+    }
+
+    /// The linking settings for a robot of `n_actuators` actuators.
+    pub fn link_params(&self, n_actuators: usize) -> crate::video::LinkParams {
+        let mut p = crate::video::LinkParams::new(
+            self.n_markers.unwrap_or(n_actuators),
+            self.marker_diameter_px,
+        );
+        if let Some(r) = self.search_radius_px {
+            p.search_radius_px = r;
+        }
+        p
+    }
 }
 
 /// Default of [`TrialMeta::min_confidence`].
@@ -184,12 +261,17 @@ impl TrialMeta {
         Self::from_toml_str(&text, path)
     }
 
-    /// The sidecar that belongs to `export`: `<stem>.toml` beside it, else `trial.toml` in
-    /// the same folder.
+    /// The sidecar that belongs to `export`: `<stem>.toml` beside it, else (for a frames
+    /// folder) `trial.toml` inside it, else `trial.toml` in the same folder.
     pub fn sidecar_for(export: &Path) -> Option<PathBuf> {
         let own = export.with_extension("toml");
         if own.is_file() && own != export {
             return Some(own);
+        }
+        // A frames folder may carry its sidecar inside.
+        let inside = export.join("trial.toml");
+        if export.is_dir() && inside.is_file() {
+            return Some(inside);
         }
         let folder = export.parent()?;
         let shared = folder.join("trial.toml");
@@ -271,6 +353,35 @@ impl TrialMeta {
             && !positive(rate)
         {
             return Err(bad("frame_rate_hz", "a positive frame rate in Hz"));
+        }
+        let t = &self.tracking;
+        if let Err(message) = t.detect_params().validate() {
+            return Err(IngestError::Sidecar {
+                path: path.to_path_buf(),
+                message: format!("`tracking`: {message}"),
+            });
+        }
+        if let Some([x0, y0, x1, y1]) = t.roi_px
+            && (x1 <= x0 || y1 <= y0)
+        {
+            return Err(bad(
+                "tracking.roi_px",
+                "[x0, y0, x1, y1] with x1 > x0 and y1 > y0, pixels",
+            ));
+        }
+        if t.n_markers.is_some_and(|n| !(2..=256).contains(&n)) {
+            return Err(bad("tracking.n_markers", "2 to 256 markers"));
+        }
+        if let Some(r) = t.search_radius_px
+            && !positive(r)
+        {
+            return Err(bad(
+                "tracking.search_radius_px",
+                "a positive distance in pixels",
+            ));
+        }
+        if !(3..=200).contains(&t.background_frames) {
+            return Err(bad("tracking.background_frames", "3 to 200 frames"));
         }
         let c = &self.calibration;
         if let Some(scale) = c.metres_per_unit

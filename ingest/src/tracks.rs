@@ -29,6 +29,19 @@ pub struct Tracks {
     /// SLEAP score) of the sample as read, also where the cut-off made it a gap; `None` for
     /// formats without scores.
     pub confidence: Option<Vec<Vec<Option<f64>>>>,
+    /// The image coordinates the metres came from, for pixel sources (trackers' pixel
+    /// files, tracked video); `None` otherwise.
+    pub pixels: Option<PixelTracks>,
+}
+
+/// Image coordinates of every marker, pixels: origin at the top-left pixel's centre, y down,
+/// as the video or tracker file has them; gaps where the calibrated track has gaps.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PixelTracks {
+    /// `x_px[marker][frame]`.
+    pub x_px: Vec<Vec<Option<f64>>>,
+    /// `y_px[marker][frame]`, down.
+    pub y_px: Vec<Vec<Option<f64>>>,
 }
 
 impl Tracks {
@@ -44,7 +57,8 @@ impl Tracks {
 
     /// The long table: `trial`, `frame` (u32), `time_s` (f64), `marker` (string, head to
     /// tail within each frame), `x_m`, `y_m` (f64, null in gaps), `confidence` (f64, null
-    /// where the format has none). Rows are ordered by frame, then marker.
+    /// where the format has none), and for pixel sources `x_px`, `y_px` (image
+    /// coordinates, y down). Rows are ordered by frame, then marker.
     pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
         let n = self.n_frames() * self.n_markers();
         let mut frame = Vec::with_capacity(n);
@@ -68,18 +82,29 @@ impl Tracks {
             }
         }
         let trial = vec![self.trial.as_str(); n];
-        DataFrame::new(
-            n,
-            vec![
-                Column::new("trial".into(), trial),
-                Column::new("frame".into(), frame),
-                Column::new("time_s".into(), time),
-                Column::new("marker".into(), marker),
-                Column::new("x_m".into(), x),
-                Column::new("y_m".into(), y),
-                Column::new("confidence".into(), confidence),
-            ],
-        )
+        let mut columns = vec![
+            Column::new("trial".into(), trial),
+            Column::new("frame".into(), frame),
+            Column::new("time_s".into(), time),
+            Column::new("marker".into(), marker),
+            Column::new("x_m".into(), x),
+            Column::new("y_m".into(), y),
+            Column::new("confidence".into(), confidence),
+        ];
+        if let Some(p) = &self.pixels {
+            // Same row order as above: frame-major, markers head to tail.
+            let long = |wide: &[Vec<Option<f64>>]| -> Vec<Option<f64>> {
+                (0..self.n_frames())
+                    .flat_map(|f| {
+                        (0..self.n_markers())
+                            .map(move |m| wide.get(m).and_then(|c| c.get(f).copied().flatten()))
+                    })
+                    .collect()
+            };
+            columns.push(Column::new("x_px".into(), long(&p.x_px)));
+            columns.push(Column::new("y_px".into(), long(&p.y_px)));
+        }
+        DataFrame::new(n, columns)
     }
 
     /// Rebuilds tracks from the long table of [`Tracks::to_dataframe`] (e.g. a
@@ -123,12 +148,35 @@ impl Tracks {
             .map(|c| c.f64())
             .transpose()
             .map_err(s)?;
+        // Optional too: only pixel sources have image coordinates.
+        let px_cols = match (df.column("x_px"), df.column("y_px")) {
+            (Ok(_), Ok(_)) => Some((
+                column("x_px", &DataType::Float64)?,
+                column("y_px", &DataType::Float64)?,
+            )),
+            _ => None,
+        };
+        let px = px_cols
+            .as_ref()
+            .map(|(x, y)| Ok::<_, PolarsError>((x.f64()?, y.f64()?)))
+            .transpose()
+            .map_err(s)?;
         let trial = trials.get(0).unwrap_or("trial").to_owned();
         let mut markers: Vec<String> = Vec::new();
         let mut index: std::collections::HashMap<String, usize> = Default::default();
         let mut frame: Vec<u32> = Vec::new();
         let mut time_s: Vec<f64> = Vec::new();
-        let mut cells: Vec<(usize, usize, Option<f64>, Option<f64>, Option<f64>)> = Vec::new();
+        // (marker, frame, x_m, y_m, confidence, x_px, y_px)
+        type Cell = (
+            usize,
+            usize,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+        );
+        let mut cells: Vec<Cell> = Vec::new();
         for row in 0..df.height() {
             let line = row + 1;
             let f = frames
@@ -173,18 +221,28 @@ impl Tracks {
                 xs.get(row),
                 ys.get(row),
                 scores.and_then(|c| c.get(row)),
+                px.and_then(|(x, _)| x.get(row)),
+                px.and_then(|(_, y)| y.get(row)),
             ));
         }
         let n = frame.len();
         let mut x_m = vec![vec![None; n]; markers.len()];
         let mut y_m = vec![vec![None; n]; markers.len()];
         let mut confidence = vec![vec![None; n]; markers.len()];
+        let mut pixels = px.map(|_| PixelTracks {
+            x_px: vec![vec![None; n]; markers.len()],
+            y_px: vec![vec![None; n]; markers.len()],
+        });
         let mut any_score = false;
-        for (m, f, x, y, c) in cells {
+        for (m, f, x, y, c, xp, yp) in cells {
             x_m[m][f] = x.filter(|v| v.is_finite());
             y_m[m][f] = y.filter(|v| v.is_finite());
             confidence[m][f] = c.filter(|v| v.is_finite());
             any_score |= confidence[m][f].is_some();
+            if let Some(p) = &mut pixels {
+                p.x_px[m][f] = xp.filter(|v| v.is_finite());
+                p.y_px[m][f] = yp.filter(|v| v.is_finite());
+            }
         }
         Ok(Self {
             trial,
@@ -194,6 +252,7 @@ impl Tracks {
             x_m,
             y_m,
             confidence: any_score.then_some(confidence),
+            pixels,
         })
     }
 }

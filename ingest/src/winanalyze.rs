@@ -1719,6 +1719,8 @@ pub enum TextFormat {
     DeepLabCutH5,
     /// SLEAP analysis HDF5 (`.analysis.h5`), see [`crate::hdf5_pose`].
     SleapH5,
+    /// Markers tracked in a trial video or frames folder, see [`crate::video::track`].
+    Video,
 }
 
 impl TextFormat {
@@ -1733,6 +1735,7 @@ impl TextFormat {
             Self::DltDv => "dltdv8",
             Self::DeepLabCutH5 => "deeplabcut-h5",
             Self::SleapH5 => "sleap-h5",
+            Self::Video => "video",
         }
     }
 
@@ -1741,7 +1744,12 @@ impl TextFormat {
     pub fn y_down(self) -> bool {
         matches!(
             self,
-            Self::DeepLabCut | Self::SleapCsv | Self::DltDv | Self::DeepLabCutH5 | Self::SleapH5
+            Self::DeepLabCut
+                | Self::SleapCsv
+                | Self::DltDv
+                | Self::DeepLabCutH5
+                | Self::SleapH5
+                | Self::Video
         )
     }
 

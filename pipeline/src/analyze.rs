@@ -678,6 +678,7 @@ impl Analysis {
             fits: self.fit_rows(),
             reference: self.thesis_reference(),
             confidence: self.confidence_summary(),
+            tracking: crate::tracking_qa::tracking_summary(&self.trial),
         }
     }
 
@@ -714,6 +715,7 @@ impl Analysis {
             fitted: &curves,
             fit_table_markdown: &fit_md,
             metadata_markdown: &metadata_md,
+            video: record::VideoLayer::of_trial(&self.trial),
         };
         record::write_rrd_with(path, &input, extra).map_err(|e| PipelineError::Output {
             path: path.to_path_buf(),

@@ -17,7 +17,6 @@ use std::sync::Mutex;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use peristalsis_ingest::TrialMeta;
-use peristalsis_ingest::winanalyze::read_winanalyze_file;
 pub use peristalsis_reports::SummaryRow;
 use polars::prelude::*;
 use rayon::prelude::*;
@@ -142,12 +141,9 @@ fn walk(
         if name.starts_with('.') {
             continue;
         }
-        if path.is_dir() {
+        if path.is_dir() && !is_frames_folder(&path) {
             walk(root, &path, layers, found)?;
-        } else if path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("csv") || e.eq_ignore_ascii_case("mcap"))
-        {
+        } else if is_frames_folder(&path) || is_trial_file(&path) {
             let rel = path.strip_prefix(root).unwrap_or(&path).with_extension("");
             let key = rel.to_string_lossy().replace(['/', '\\'], "__");
             let mut meta_layers = layers.clone();
@@ -165,6 +161,36 @@ fn walk(
         layers.pop();
     }
     Ok(())
+}
+
+/// Extensions of the files `batch` takes as trials: marker exports, MCAP, HDF5 pose files
+/// and videos (compared without case). Tracker's `.txt` exports are left out: an archive's
+/// notes are `.txt` too; convert them or give them a `.csv` name.
+const TRIAL_EXTENSIONS: [&str; 4] = ["csv", "mcap", "h5", "hdf5"];
+
+fn is_trial_file(path: &Path) -> bool {
+    path.is_file()
+        && (peristalsis_ingest::video::is_video_input(path)
+            || path
+                .extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| TRIAL_EXTENSIONS.iter().any(|t| t.eq_ignore_ascii_case(e))))
+}
+
+/// A folder holding numbered frame images is one trial (a video as frames), not a folder
+/// of trials.
+fn is_frames_folder(path: &Path) -> bool {
+    const IMAGES: [&str; 3] = ["png", "tif", "tiff"];
+    path.is_dir()
+        && std::fs::read_dir(path).is_ok_and(|entries| {
+            entries.flatten().take(64).any(|e| {
+                let p = e.path();
+                p.is_file()
+                    && p.extension()
+                        .and_then(|x| x.to_str())
+                        .is_some_and(|x| IMAGES.iter().any(|i| i.eq_ignore_ascii_case(x)))
+            })
+        })
 }
 
 /// The summary row of a trial that failed with `error`.
@@ -365,13 +391,16 @@ fn analyze_one(
         if meta.trial_id.is_none() {
             meta.trial_id = Some(input.key.clone());
         }
-        let raw = read_winanalyze_file(&input.export)?;
-        peristalsis_ingest::trial_from_export(
+        // A video is tracked here, with the merged sidecar's `[tracking]` settings.
+        let (raw, video) = peristalsis_ingest::load::read_export(&input.export, &meta)?;
+        let mut trial = peristalsis_ingest::trial_from_export(
             &raw,
             &input.export,
             meta,
             input.meta_layers.last().cloned(),
-        )?
+        )?;
+        trial.video = video;
+        trial
     };
     let id = trial.tracks.trial.clone();
     // A sidecar's or record's `trial_id` was checked when it was read; without one the id

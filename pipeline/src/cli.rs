@@ -32,6 +32,15 @@ Writes <out>/<trial>/{tracks.parquet, derived.parquet, fit.json, derived.json, s
 Exit codes: 0 ok, 1 analysis failed, 2 bad input or usage."
     )]
     Analyze(AnalyzeArgs),
+    /// Track the markers of a trial video or frames folder: detection, linking, calibration.
+    #[command(
+        after_help = "Examples:\n  peristalsis synth --out /tmp/v/trial.mp4 --duration-s 10\n  peristalsis track /tmp/v/trial.mp4 --out out\n  peristalsis track frames/ --meta run7.toml --out out\n\n\
+Writes <out>/<trial>/{tracks.parquet (metres and pixels), summary.md, report.html, <trial>.rrd}.\n\
+The sidecar's [tracking] table sets the marker diameter, polarity, region of interest, minimum\n\
+mass, marker count and search radius. `analyze <video>` tracks the same way and goes on to the fit.\n\
+Exit codes: 0 ok, 2 bad input or usage."
+    )]
+    Track(crate::track_cmd::TrackArgs),
     /// Show what the reader sees in an export: dialect or MCAP layout and channels (with the
     /// skipped ones), markers, frames, rate, units, gaps.
     #[command(
@@ -122,7 +131,9 @@ impl From<VariantArg> for Variant {
 /// `peristalsis analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// The export to analyze: a WINanalyze CSV or an MCAP recording (detected by content).
+    /// The export to analyze: a marker export (WINanalyze, DeepLabCut, SLEAP, Tracker,
+    /// Kinovea, DLTdv8; detected by content), an MCAP recording, or a trial video or frames
+    /// folder (tracked first, as `peristalsis track` does).
     pub export: PathBuf,
     /// Trial metadata; default: `<export stem>.toml` beside the export, else `trial.toml`
     /// in its folder, else the thesis' Table 1 defaults.
@@ -156,7 +167,8 @@ pub struct AnalyzeArgs {
 /// `peristalsis batch`.
 #[derive(Debug, Args)]
 pub struct BatchArgs {
-    /// Archive folder: every `*.csv` and `*.mcap` below it is a trial (hidden folders are
+    /// Archive folder: every `*.csv`, `*.mcap`, `*.h5`, video file (`*.mp4`, `*.avi`, ...)
+    /// and folder of numbered PNG/TIFF frames below it is a trial (hidden folders are
     /// skipped); an `archive.toml` at any level gives sidecar defaults for the trials below it.
     pub archive: PathBuf,
     /// Output folder.
@@ -246,6 +258,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Analyze(args) => run_analyze(&args),
+        Command::Track(args) => crate::track_cmd::run(&args),
         Command::Inspect(args) => run_inspect(&args),
         Command::Synth(args) => crate::synth_cmd::run(&args),
         Command::Open { dir } => {

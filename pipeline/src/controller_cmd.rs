@@ -769,6 +769,7 @@ fn loaded_trial(
             .map(|v| v.iter().map(|&y| y.is_finite().then_some(y)).collect())
             .collect(),
         confidence: None,
+        pixels: None,
     };
     LoadedTrial {
         meta,
@@ -783,6 +784,7 @@ fn loaded_trial(
         screening: Default::default(),
         warnings: Vec::new(),
         source: out.join(id).join("states.parquet"),
+        video: None,
     }
 }
 

@@ -211,6 +211,11 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
             sidecar_record,
         )),
         _ => {
+            if peristalsis_ingest::video::is_video_input(input) {
+                // Tracked first, as `analyze` does: what travels on is the calibrated robot.
+                let trial = peristalsis_ingest::load_trial(input, args.meta.as_deref())?;
+                return Ok(calibrated_source(trial.tracks, sidecar_record));
+            }
             let table = peristalsis_ingest::read_winanalyze_file(input)?;
             if table.dialect.format != peristalsis_ingest::TextFormat::WinAnalyze {
                 // A tracker's file (pixels, y down, several individuals, scores): what

@@ -21,6 +21,9 @@ pub mod reproduce;
 pub mod simulate;
 pub mod synth;
 pub mod synth_cmd;
+pub mod synth_video;
+pub mod track_cmd;
+pub mod tracking_qa;
 
 pub use analyze::{Analysis, AnalyzeOptions, analyze};
 pub use error::PipelineError;

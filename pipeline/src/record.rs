@@ -41,6 +41,11 @@ use re_sdk_types::datatypes::{TensorBuffer, TensorData};
 #[path = "rrd_read.rs"]
 mod rrd_read;
 
+#[path = "record_video.rs"]
+mod video;
+
+pub use video::{ENTITY_VIDEO_FRAME, ENTITY_VIDEO_MARKERS, FrameAxis, VideoLayer};
+
 pub use rrd_read::{EntitySummary, RrdSummary, read_rrd_summary};
 
 /// Application id of every recording written by this module.
@@ -66,6 +71,9 @@ pub const ENTITY_FIT: &str = "fit";
 
 /// Entity of the trial metadata text document.
 pub const ENTITY_METADATA: &str = "metadata";
+
+/// Entity of the tracking facts of `peristalsis track` recordings.
+pub const ENTITY_TRACKING: &str = "tracking";
 
 /// Name of the measured (as opposed to fitted) head series.
 pub const MEASURED_SERIES: &str = "measured";
@@ -112,6 +120,8 @@ pub struct RecordingInput<'a> {
     pub fit_table_markdown: &'a str,
     /// Trial metadata and warnings as Markdown.
     pub metadata_markdown: &'a str,
+    /// The trial video with the tracked markers on it, for trials tracked from video.
+    pub video: Option<VideoLayer<'a>>,
 }
 
 impl RecordingInput<'_> {
@@ -153,6 +163,9 @@ impl RecordingInput<'_> {
         )?;
         check_len("head_x_m", self.head_x_m.len(), n)?;
         check_len("head_velocity_mps", self.head_velocity_mps.len(), n)?;
+        if let Some(video) = &self.video {
+            video.validate(m, n)?;
+        }
         for curve in self.fitted {
             check_len(
                 &format!("fitted[{}].head_x_m", curve.variant),
@@ -401,10 +414,49 @@ pub fn write_rrd_with(
             forced,
         });
     }
-    let blueprint = blueprint_messages(path)?;
+    let layout = if input.video.is_some() {
+        Layout::WithVideo
+    } else {
+        Layout::Trial
+    };
+    let blueprint = blueprint_messages(path, layout)?;
     write_atomic_recording(path, input.trial_id, blueprint, |rec| {
         log_trial(path, rec, input)?;
+        if let Some(layer) = &input.video {
+            let axis = FrameAxis {
+                time_s: input.time_s,
+                frame: input.frame,
+                markers: input.markers,
+            };
+            video::log_video(path, rec, &axis, layer)?;
+        }
         extra(rec)
+    })
+}
+
+/// Writes the recording of `peristalsis track`: the video with the tracked markers and the
+/// tracking facts as Markdown, atomically, with its own default layout.
+pub fn write_tracking_rrd(
+    path: &Path,
+    trial_id: &str,
+    axis: &FrameAxis<'_>,
+    layer: &VideoLayer<'_>,
+    facts_markdown: &str,
+) -> Result<(), RecordError> {
+    layer
+        .validate(axis.markers.len(), axis.time_s.len())
+        .map_err(|reason| RecordError::InvalidInput {
+            path: path.to_owned(),
+            reason,
+        })?;
+    let blueprint = blueprint_messages(path, Layout::VideoOnly)?;
+    write_atomic_recording(path, trial_id, blueprint, |rec| {
+        video::log_video(path, rec, axis, layer)?;
+        rec.log_static(
+            ENTITY_TRACKING,
+            &TextDocument::from_markdown(facts_markdown),
+        )
+        .map_err(|err| RecordError::sdk(path, err))
     })
 }
 
@@ -448,9 +500,9 @@ pub fn write_rrd_custom(
 ///
 /// The SDK builds blueprints through an internal stream that honours `RERUN=off` (and then
 /// panics), so the blueprint is only attached while logging is enabled.
-fn blueprint_messages(path: &Path) -> Result<Vec<LogMsg>, RecordError> {
+fn blueprint_messages(path: &Path, layout: Layout) -> Result<Vec<LogMsg>, RecordError> {
     if re_sdk::decide_logging_enabled(true) {
-        let (mut messages, activation) = blueprint_template(path)?.instantiate();
+        let (mut messages, activation) = blueprint_template(path, layout)?.instantiate();
         messages.push(LogMsg::BlueprintActivationCommand(activation));
         Ok(messages)
     } else {
@@ -662,22 +714,36 @@ struct BlueprintTemplate {
     activation: BlueprintActivationCommand,
 }
 
-static BLUEPRINT_TEMPLATE: Mutex<Option<Arc<BlueprintTemplate>>> = Mutex::new(None);
+/// Which default layout a trial recording gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Layout {
+    /// Body, kymograph, text and time series.
+    Trial,
+    /// The same below the trial video (trials tracked from video).
+    WithVideo,
+    /// The video and the tracking facts only (`peristalsis track`).
+    VideoOnly,
+}
 
-fn blueprint_template(path: &Path) -> Result<Arc<BlueprintTemplate>, RecordError> {
+/// One captured template per [`Layout`], in its order.
+static BLUEPRINT_TEMPLATE: Mutex<[Option<Arc<BlueprintTemplate>>; 3]> =
+    Mutex::new([None, None, None]);
+
+fn blueprint_template(path: &Path, layout: Layout) -> Result<Arc<BlueprintTemplate>, RecordError> {
     let mut cached = BLUEPRINT_TEMPLATE
         .lock()
         .unwrap_or_else(PoisonError::into_inner);
-    if let Some(template) = cached.as_ref() {
+    let slot = &mut cached[layout as usize];
+    if let Some(template) = slot.as_ref() {
         return Ok(Arc::clone(template));
     }
-    let template = Arc::new(BlueprintTemplate::capture(path)?);
-    *cached = Some(Arc::clone(&template));
+    let template = Arc::new(BlueprintTemplate::capture(path, layout)?);
+    *slot = Some(Arc::clone(&template));
     Ok(template)
 }
 
 impl BlueprintTemplate {
-    fn capture(path: &Path) -> Result<Self, RecordError> {
+    fn capture(path: &Path, layout: Layout) -> Result<Self, RecordError> {
         let (sink, collected) = collecting_sink();
         let capture = stream_into(
             path,
@@ -690,7 +756,7 @@ impl BlueprintTemplate {
             make_active: false,
             make_default: true,
         };
-        default_blueprint()
+        default_blueprint(layout)
             .send(&capture, activation)
             .map_err(|err| RecordError::sdk(path, err))?;
         let mut messages = Vec::new();
@@ -1122,8 +1188,16 @@ fn kymograph_view_properties(messages: &[LogMsg]) -> Result<Vec<LogMsg>, String>
         .collect()
 }
 
-/// Default layout: body view, kymograph and text on the left; time series on the right.
-fn default_blueprint() -> Blueprint {
+/// Default layout: body view, kymograph and text on the left; time series on the right;
+/// for a trial tracked from video, the video with its tracked markers above all of it.
+fn default_blueprint(layout: Layout) -> Blueprint {
+    let video_view = || Spatial2DView::new("Video with tracked markers (px)").with_origin("/video");
+    if layout == Layout::VideoOnly {
+        let facts = TextDocumentView::new("Tracking").with_origin(format!("/{ENTITY_TRACKING}"));
+        return Blueprint::new(
+            Vertical::new([video_view().into(), facts.into()]).with_row_shares([0.75, 0.25]),
+        );
+    }
     let body_view = Spatial2DView::new("Body (x, y in m)")
         .with_origin("/")
         .with_contents([
@@ -1162,7 +1236,13 @@ fn default_blueprint() -> Blueprint {
             .into(),
     ]);
 
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([0.45, 0.55]))
+    let trial = Horizontal::new([left.into(), right.into()]).with_column_shares([0.45, 0.55]);
+    match layout {
+        Layout::Trial => Blueprint::new(trial),
+        Layout::WithVideo | Layout::VideoOnly => Blueprint::new(
+            Vertical::new([video_view().into(), trial.into()]).with_row_shares([0.4, 0.6]),
+        ),
+    }
 }
 
 #[cfg(test)]
@@ -1289,6 +1369,7 @@ mod tests {
                 fitted: &self.fitted,
                 fit_table_markdown: "| variant | rmse_m |\n|---|---|\n| slip | 0.001 |\n| both | 0.0005 |\n",
                 metadata_markdown: "# trial_007\n\n- fps: 100\n- warnings: none\n",
+                video: None,
             }
         }
     }

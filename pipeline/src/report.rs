@@ -46,6 +46,7 @@ pub fn trial_report(a: &Analysis) -> TrialReport {
         head_velocity_mps: d.head_velocity_mps().to_vec(),
         fitted,
         measured_strain_velocity_mps: measured,
+        tracking: crate::tracking_qa::tracking_frames(&a.trial),
     }
 }
 

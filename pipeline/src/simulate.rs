@@ -222,6 +222,7 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
             .map(|y| y[i0..].iter().map(|&v| Some(v)).collect())
             .collect(),
         confidence: None,
+        pixels: None,
     };
     LoadedTrial {
         meta: trial_meta(&run.params, id),
@@ -240,6 +241,7 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
             run.time_s.last().copied().unwrap_or(0.0)
         )],
         source: PathBuf::from(format!("simulation:{id}")),
+        video: None,
     }
 }
 

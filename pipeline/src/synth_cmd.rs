@@ -56,18 +56,48 @@ pub enum SynthFormat {
     /// MCAP (`peristalsis.MarkerFrame`, zstd chunks) with the metadata inside as the
     /// `peristalsis.trial` record; no sidecar.
     Mcap,
+    /// The trial filmed: H.264 MP4 (ffmpeg), plus the sidecar and `<stem>.centres.csv`.
+    Mp4,
+    /// The trial filmed: MJPEG AVI (ffmpeg), plus the sidecar and `<stem>.centres.csv`.
+    Avi,
+    /// The trial filmed as a folder of 8-bit PNG frames (`--out` names the folder).
+    Png,
+    /// The trial filmed as a folder of 16-bit TIFF frames (`--out` names the folder).
+    Tiff,
+}
+
+impl SynthFormat {
+    /// The video formats, rendered by [`crate::synth_video`].
+    fn video(self) -> Option<crate::synth_video::VideoFormat> {
+        use crate::synth_video::VideoFormat;
+        match self {
+            Self::Csv | Self::Mcap => None,
+            Self::Mp4 => Some(VideoFormat::Mp4),
+            Self::Avi => Some(VideoFormat::Avi),
+            Self::Png => Some(VideoFormat::Png),
+            Self::Tiff => Some(VideoFormat::Tiff),
+        }
+    }
 }
 
 /// `peristalsis synth`.
 #[derive(Debug, Args)]
 pub struct SynthArgs {
-    /// Export to write (`.csv` or `.mcap`); a CSV's sidecar goes to `<stem>.toml`, the
-    /// ground truth and the command line to `<stem>.truth.json`.
+    /// Export to write (`.csv`, `.mcap`, `.mp4`, `.avi`, or a folder for `--format png`);
+    /// the sidecar goes to `<stem>.toml` (not for MCAP), the ground truth and the command
+    /// line to `<stem>.truth.json`, a video's true marker centres to `<stem>.centres.csv`.
     #[arg(long)]
     pub out: PathBuf,
-    /// File format (default: from the extension of `--out`, CSV unless `.mcap`).
+    /// File format (default: from the extension of `--out`: `.mcap`, `.mp4`, `.avi`, else
+    /// CSV).
     #[arg(long, value_enum)]
     pub format: Option<SynthFormat>,
+    /// Video frame width, pixels (video formats).
+    #[arg(long, default_value_t = 960)]
+    pub frame_width: usize,
+    /// Video frame height, pixels (video formats).
+    #[arg(long, default_value_t = 360)]
+    pub frame_height: usize,
     /// Sidecar whose robot geometry and calibration the synthetic trial uses (default: the
     /// thesis' Table 1 robot). Its marker list, frame rate and calibration are ignored.
     #[arg(long, value_name = "TOML")]
@@ -257,17 +287,35 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         },
         ..WriteOptions::default()
     };
-    let format = args.format.unwrap_or_else(|| {
-        if args
-            .out
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-        {
-            SynthFormat::Mcap
-        } else {
-            SynthFormat::Csv
-        }
+    let extension = args
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let format = args.format.unwrap_or(match extension.as_deref() {
+        Some("mcap") => SynthFormat::Mcap,
+        Some("mp4") => SynthFormat::Mp4,
+        Some("avi") => SynthFormat::Avi,
+        _ => SynthFormat::Csv,
     });
+    let text_flags = args.separator != SeparatorArg::Semicolon
+        || args.decimal_comma
+        || args.unit_row
+        || args.bom
+        || args.crlf
+        || args.name_style != NameStyleArg::Space;
+    if let Some(video) = format.video() {
+        if text_flags || args.unit != UnitArg::Mm || args.no_time || args.reverse_x {
+            return Err(crate::PipelineError::Usage(
+                "--separator, --decimal-comma, --unit-row, --bom, --crlf, --name-style, --unit, \
+                 --no-time and --reverse-x describe a marker export and do not apply to video \
+                 formats"
+                    .into(),
+            )
+            .into());
+        }
+        return write_video_trial(args, &trial, meta, video, &stem);
+    }
     let sidecar = toml::to_string_pretty(&meta).context("serialising the sidecar")?;
     let command: Vec<String> = std::env::args().collect();
     let truth = serde_json::json!({
@@ -280,14 +328,11 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
             write_atomic(&args.out, &bytes)?;
             write_atomic(&args.out.with_extension("toml"), sidecar.as_bytes())?;
         }
+        SynthFormat::Mp4 | SynthFormat::Avi | SynthFormat::Png | SynthFormat::Tiff => {
+            unreachable!("video formats return above")
+        }
         SynthFormat::Mcap => {
-            if args.separator != SeparatorArg::Semicolon
-                || args.decimal_comma
-                || args.unit_row
-                || args.bom
-                || args.crlf
-                || args.name_style != NameStyleArg::Space
-            {
+            if text_flags {
                 return Err(crate::PipelineError::Usage(
                     "--separator, --decimal-comma, --unit-row, --bom, --crlf and --name-style \
                      describe CSV text and do not apply to --format mcap"
@@ -317,6 +362,74 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         args.out.display(),
         n_frames,
         n_markers
+    );
+    Ok(())
+}
+
+/// The video formats of `synth`: frames rendered from the trial, the sidecar (scale,
+/// tracking settings; frame rate only for image folders, videos carry theirs), the truth and
+/// the true centres.
+fn write_video_trial(
+    args: &SynthArgs,
+    trial: &SynthTrial,
+    mut meta: TrialMeta,
+    format: crate::synth_video::VideoFormat,
+    stem: &str,
+) -> anyhow::Result<()> {
+    use crate::synth_video::{Camera, VideoFormat, centres_csv, write_video};
+    let render = peristalsis_ingest::video::RenderParams {
+        width: args.frame_width,
+        height: args.frame_height,
+        ..Default::default()
+    };
+    if !(64..=8192).contains(&render.width) || !(32..=8192).contains(&render.height) {
+        return Err(crate::PipelineError::Usage(
+            "--frame-width must be 64 to 8192 and --frame-height 32 to 8192 pixels".into(),
+        )
+        .into());
+    }
+    let camera = Camera::framing(trial, render);
+    meta.calibration.metres_per_unit = Some(1.0 / camera.px_per_m);
+    meta.tracking.marker_diameter_px = camera.render.marker_diameter_px;
+    meta.frame_rate_hz = matches!(format, VideoFormat::Png | VideoFormat::Tiff).then_some(args.fps);
+    let centres = write_video(trial, &camera, format, &args.out, args.seed)?;
+    // The [tracking] table in full, defaults too: the sidecar shows what there is to tune.
+    let sidecar = format!(
+        "{}\n[tracking]\n{}",
+        toml::to_string_pretty(&meta).context("serialising the sidecar")?,
+        toml::to_string_pretty(&meta.tracking).context("serialising [tracking]")?
+    );
+    let base = args.out.with_extension("");
+    let beside = |ext: &str| PathBuf::from(format!("{}.{ext}", base.display()));
+    write_atomic(&beside("toml"), sidecar.as_bytes())?;
+    write_atomic(&beside("centres.csv"), centres_csv(&centres).as_bytes())?;
+    let command: Vec<String> = std::env::args().collect();
+    let truth = serde_json::json!({
+        "truth": trial.truth,
+        "camera": {
+            "px_per_m": camera.px_per_m,
+            "origin_m": [camera.origin_m.0, camera.origin_m.1],
+            "width_px": camera.render.width,
+            "height_px": camera.render.height,
+            "marker_diameter_px": camera.render.marker_diameter_px,
+            "exposure_share": camera.exposure_share,
+            "noise_sigma": camera.render.noise_sigma,
+        },
+        "command": shell_words(&command),
+    });
+    write_atomic(
+        &beside("truth.json"),
+        serde_json::to_string_pretty(&truth)
+            .context("serialising the truth")?
+            .as_bytes(),
+    )?;
+    outln!(
+        "wrote {} ({} frames of {} x {} px, {} markers; trial id {stem})",
+        args.out.display(),
+        trial.time_s.len(),
+        camera.render.width,
+        camera.render.height,
+        trial.markers.len()
     );
     Ok(())
 }

@@ -25,11 +25,15 @@ pub use controller::{
 };
 pub use format::estimate as format_estimate;
 pub use markdown::{
-    ConfidenceSummary, Estimate, FitRow, MarkerConfidence, Stance, ThesisReference, TrialSummary,
-    fit_table_markdown, stance_notes, trial_markdown,
+    ConfidenceSummary, Estimate, FitRow, MarkerConfidence, MarkerTracking, Stance, ThesisReference,
+    TrackingSummary, TrialSummary, fit_table_markdown, stance_notes, tracking_markdown,
+    trial_markdown,
 };
 pub use simulation::{SimulationReport, simulation_html};
-pub use trial::{FittedCurve, TrialReport, trial_html};
+pub use trial::{
+    FittedCurve, TrackedStill, TrackingFrames, TrackingReport, TrialReport, tracking_html,
+    trial_html,
+};
 
 /// Why a report could not be rendered. Bad or degenerate data is never an error (the page
 /// shows a note); these are failures of the drawing backend or the templates.

@@ -227,6 +227,78 @@ pub struct TrialSummary {
     /// Per-marker detection confidence, for tracker files that score their points
     /// (DeepLabCut likelihood, SLEAP score); `None` for formats without one.
     pub confidence: Option<ConfidenceSummary>,
+    /// How the markers were found, for trials tracked from video (`None` otherwise).
+    pub tracking: Option<TrackingSummary>,
+}
+
+/// What tracking a trial video found: the source, the settings, detections per frame and
+/// per marker the gaps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingSummary {
+    /// `key: value` facts: video, frames, frame times, settings.
+    pub facts: Vec<(String, String)>,
+    /// Markers the robot carries (the linker's count).
+    pub expected_markers: usize,
+    /// Frames with exactly, fewer and more detections than `expected_markers`.
+    pub frames_exact_fewer_more: [usize; 3],
+    /// Per marker (head first).
+    pub markers: Vec<MarkerTracking>,
+}
+
+/// One marker's tracking statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerTracking {
+    /// Marker name.
+    pub marker: String,
+    /// Frames with a position.
+    pub tracked: usize,
+    /// Frames without one (not found, or removed by screening).
+    pub gaps: usize,
+    /// Longest run of gap frames.
+    pub longest_gap_frames: usize,
+    /// Mean detection confidence of the tracked frames.
+    pub mean_confidence: Option<f64>,
+}
+
+impl TrackingSummary {
+    /// Column headers of [`Self::rows`].
+    pub const HEADERS: [&'static str; 5] = [
+        "marker",
+        "tracked frames",
+        "gap frames",
+        "longest gap (frames)",
+        "mean confidence",
+    ];
+
+    /// The per-marker rows as text cells.
+    pub fn rows(&self) -> Vec<[String; 5]> {
+        self.markers
+            .iter()
+            .map(|m| {
+                [
+                    m.marker.clone(),
+                    m.tracked.to_string(),
+                    m.gaps.to_string(),
+                    m.longest_gap_frames.to_string(),
+                    fmt_opt(m.mean_confidence, 3, 1.0),
+                ]
+            })
+            .collect()
+    }
+
+    /// The facts plus the detection counts, as `key: value` rows.
+    pub fn fact_rows(&self) -> Vec<(String, String)> {
+        let [exact, fewer, more] = self.frames_exact_fewer_more;
+        let mut rows = self.facts.clone();
+        rows.push((
+            "detections per frame".into(),
+            format!(
+                "{exact} with {n}, {fewer} with fewer, {more} with more",
+                n = self.expected_markers
+            ),
+        ));
+        rows
+    }
 }
 
 /// How confident the tracker was, per marker, and what the cut-off removed.
@@ -293,6 +365,22 @@ impl ConfidenceSummary {
 
 fn fmt_opt(v: Option<f64>, digits: usize, scale: f64) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{:.*}", digits, v * scale))
+}
+
+/// The `## Tracking` section: facts, detection counts and the per-marker table.
+pub fn tracking_markdown(t: &TrackingSummary) -> String {
+    let mut out = String::from("## Tracking\n\n");
+    for (k, v) in t.fact_rows() {
+        let _ = writeln!(out, "- {k}: {v}");
+    }
+    out.push('\n');
+    let _ = writeln!(out, "| {} |", TrackingSummary::HEADERS.join(" | "));
+    out.push_str("|---|---|---|---|---|\n");
+    for row in t.rows() {
+        let _ = writeln!(out, "| {} |", row.join(" | "));
+    }
+    out.push('\n');
+    out
 }
 
 /// The fit table as Markdown: one row per variant; a variant that did not converge shows
@@ -413,6 +501,9 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
             let _ = writeln!(out, "| {} |", row.join(" | "));
         }
         out.push('\n');
+    }
+    if let Some(t) = &s.tracking {
+        out.push_str(&tracking_markdown(t));
     }
     out.push_str("## Metadata\n\n");
     for (k, v) in &s.metadata {

@@ -11,11 +11,12 @@ use serde::Serialize;
 
 use crate::ReportError;
 
-const TEMPLATES: [(&str, &str); 8] = [
+const TEMPLATES: [(&str, &str); 9] = [
     ("style.css", include_str!("../templates/style.css")),
     ("base.html", include_str!("../templates/base.html")),
     ("macros.html", include_str!("../templates/macros.html")),
     ("trial.html", include_str!("../templates/trial.html")),
+    ("tracking.html", include_str!("../templates/tracking.html")),
     (
         "simulation.html",
         include_str!("../templates/simulation.html"),

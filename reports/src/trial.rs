@@ -43,6 +43,44 @@ pub struct TrialReport {
     /// Head velocity predicted from the measured strain, `V_wave (eps - Q_slip)` (eq. 3-10,
     /// Fig. 34), m/s; `None` when the measured-strain fit failed.
     pub measured_strain_velocity_mps: Option<Vec<f64>>,
+    /// For trials tracked from video: detections per frame and one tracked frame.
+    pub tracking: Option<TrackingFrames>,
+}
+
+/// The per-frame side of a tracked video, for the report's tracking section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingFrames {
+    /// Markers detected in each frame (before linking), one per `TrialReport::time_s`.
+    pub detections_per_frame: Vec<f64>,
+    /// One frame with the tracked markers drawn on it.
+    pub still: Option<TrackedStill>,
+}
+
+/// A video frame as a PNG with the tracked markers of that frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackedStill {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// Time of the frame, s.
+    pub time_s: f64,
+    /// The frame, PNG-encoded.
+    pub png: Vec<u8>,
+    /// Width and height of the PNG, pixels.
+    pub size_px: (usize, usize),
+    /// Video pixels per PNG pixel.
+    pub scale: f64,
+    /// Tracked markers in that frame: name and position in video pixels (0 = centre of
+    /// the first pixel).
+    pub markers: Vec<(String, f64, f64)>,
+}
+
+/// The tracking section of the page.
+#[derive(Debug, Clone, Serialize)]
+pub(crate) struct TrackingPage {
+    pub facts: Table,
+    pub markers: Table,
+    pub detections: Figure,
+    pub still: Figure,
 }
 
 /// The view model of `trial.html` (also the base of `simulation.html`).
@@ -64,6 +102,8 @@ pub(crate) struct TrialPage {
     pub fit_note: String,
     /// Per-marker tracker confidence; `None` for formats without scores.
     pub confidence: Option<Table>,
+    /// Tracking QA of a trial tracked from video.
+    pub tracking: Option<TrackingPage>,
     pub metadata: Table,
 }
 
@@ -315,8 +355,196 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         .collect::<Vec<_>>()
         .join(" "),
         confidence: s.confidence.as_ref().map(confidence_table),
+        tracking: match (&s.tracking, &r.tracking) {
+            (Some(summary), Some(frames)) => Some(tracking_page(summary, frames, t)?),
+            _ => None,
+        },
         metadata: Table::key_value("metadata", ["key", "value"], &s.metadata, "No metadata."),
     })
+}
+
+/// What `peristalsis track` reports: a tracked video without the analysis after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingReport {
+    /// Trial id.
+    pub trial_id: String,
+    /// The video or frames folder.
+    pub source: String,
+    /// Warnings of the loader.
+    pub warnings: Vec<String>,
+    /// `key: value` metadata (sidecar, calibration).
+    pub metadata: Vec<(String, String)>,
+    /// Facts, detection counts and per-marker gaps.
+    pub summary: crate::markdown::TrackingSummary,
+    /// Detections per frame and the still.
+    pub frames: TrackingFrames,
+    /// Frame times, s.
+    pub time_s: Vec<f64>,
+    /// Marker names, head first.
+    pub markers: Vec<String>,
+    /// `x_m[marker][frame]`, calibrated, NaN in gaps.
+    pub x_m: Vec<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TrackingOnlyPage {
+    title: String,
+    subtitle: String,
+    warnings: Vec<String>,
+    tracking: TrackingPage,
+    trajectories: Figure,
+    metadata: Table,
+}
+
+/// The report of `peristalsis track` as a self-contained HTML page.
+pub fn tracking_html(report: &TrackingReport) -> Result<String, ReportError> {
+    let t = &report.time_s;
+    let n = report.x_m.len();
+    let lines: Vec<Line<'_>> = report
+        .x_m
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            let name = report.markers.get(i).cloned().unwrap_or_default();
+            Line::new(name, t, x, ordered_colour(i, n))
+        })
+        .collect();
+    let trajectories = plot::line_plot(
+        "marker-trajectories",
+        "Marker x over time, one line per marker (head first, dark to light); gaps are breaks.",
+        Axes {
+            x: "time (s)",
+            y: "x (m)",
+        },
+        &lines,
+    )?;
+    let page = TrackingOnlyPage {
+        title: format!("Tracking {}", report.trial_id),
+        subtitle: report.source.clone(),
+        warnings: report.warnings.clone(),
+        tracking: tracking_page(&report.summary, &report.frames, t)?,
+        trajectories,
+        metadata: Table::key_value(
+            "metadata",
+            ["key", "value"],
+            &report.metadata,
+            "No metadata.",
+        ),
+    };
+    page::render("tracking.html", &page)
+}
+
+/// The tracking section: facts, per-marker gaps, detections per frame and the still.
+fn tracking_page(
+    summary: &crate::markdown::TrackingSummary,
+    frames: &TrackingFrames,
+    time_s: &[f64],
+) -> Result<TrackingPage, ReportError> {
+    use crate::markdown::TrackingSummary;
+    let mut markers = Table::new("tracking-markers", &TrackingSummary::HEADERS, "No markers.");
+    markers.rows = marker_rows(summary.rows());
+    let expected = vec![summary.expected_markers as f64; time_s.len()];
+    let n = frames.detections_per_frame.len().min(time_s.len());
+    let detections = plot::line_plot(
+        "tracking-detections",
+        "Markers detected per frame (before linking) against the markers on the robot: dips \
+         are frames where markers were not found and became gaps.",
+        Axes {
+            x: "time (s)",
+            y: "detections",
+        },
+        &[
+            Line::new(
+                "detected",
+                &time_s[..n],
+                &frames.detections_per_frame[..n],
+                colour::category(0),
+            ),
+            Line {
+                dashed: true,
+                ..Line::new(
+                    "on the robot",
+                    &time_s[..n],
+                    &expected[..n],
+                    colour::category(1),
+                )
+            },
+        ],
+    )?;
+    let still = match &frames.still {
+        Some(still) => Figure {
+            name: "tracking-still".into(),
+            caption: format!(
+                "Frame {} (t = {:.3} s) with the tracked markers (circles, named head to tail).",
+                still.frame, still.time_s
+            ),
+            svg: Some(still_svg(still)),
+            note: None,
+            legend: Vec::new(),
+        },
+        None => Figure::note("tracking-still", "A tracked frame.", "No frame was kept."),
+    };
+    Ok(TrackingPage {
+        facts: Table::key_value("tracking", ["key", "value"], &summary.fact_rows(), ""),
+        markers,
+        detections,
+        still,
+    })
+}
+
+/// The still as an SVG: the PNG (embedded) under a circle and label per tracked marker.
+fn still_svg(still: &TrackedStill) -> String {
+    let (w, h) = still.size_px;
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {w} {h}\" width=\"100%\" \
+         role=\"img\" aria-label=\"tracked frame\"><image width=\"{w}\" height=\"{h}\" \
+         style=\"image-rendering: pixelated\" href=\"data:image/png;base64,{}\"/>",
+        base64(&still.png)
+    );
+    // One bright colour with a dark outline: markers are seen on any background.
+    for (name, x, y) in &still.markers {
+        // Video pixel centres sit at i + 0.5 in the image's coordinates.
+        let (cx, cy) = ((x + 0.5) / still.scale, (y + 0.5) / still.scale);
+        svg.push_str(&format!(
+            "<circle cx=\"{cx:.2}\" cy=\"{cy:.2}\" r=\"7\" fill=\"none\" stroke=\"#ffd400\" \
+             stroke-width=\"1.5\"/><text x=\"{cx:.2}\" y=\"{:.2}\" font-size=\"11\" \
+             text-anchor=\"middle\" fill=\"#fff\" stroke=\"#000\" stroke-width=\"2.5\" \
+             paint-order=\"stroke\">{}</text>",
+            cy - 11.0,
+            escape_xml(name)
+        ));
+    }
+    svg.push_str("</svg>");
+    svg
+}
+
+fn escape_xml(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Standard base64 with padding (RFC 4648), for the embedded PNG.
+fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk.first().copied().unwrap_or(0),
+            chunk.get(1).copied().unwrap_or(0),
+            chunk.get(2).copied().unwrap_or(0),
+        ];
+        let v = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for k in 0..4 {
+            if k <= chunk.len() {
+                out.push(char::from(ALPHABET[((v >> (18 - 6 * k)) & 63) as usize]));
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
 }
 
 /// The per-marker confidence table: numbers right-aligned, marker names as text.
@@ -324,16 +552,24 @@ fn confidence_table(c: &crate::markdown::ConfidenceSummary) -> Table {
     let headers = c.headers();
     let headers: Vec<&str> = headers.iter().map(String::as_str).collect();
     let mut t = Table::new("confidence", &headers, "No scored markers.");
-    t.rows = c
-        .rows()
-        .into_iter()
-        .map(|[marker, rest @ ..]| {
-            std::iter::once(Cell::text(marker))
-                .chain(rest.into_iter().map(Cell::num))
+    t.rows = marker_rows(c.rows());
+    t
+}
+
+/// Table rows of per-marker statistics: the marker name as text, the numbers
+/// right-aligned.
+fn marker_rows<const N: usize>(rows: Vec<[String; N]>) -> Vec<Vec<Cell>> {
+    rows.into_iter()
+        .map(|row| {
+            let mut cells = row.into_iter();
+            cells
+                .next()
+                .map(Cell::text)
+                .into_iter()
+                .chain(cells.map(Cell::num))
                 .collect()
         })
-        .collect();
-    t
+        .collect()
 }
 
 fn motion_table(s: &TrialSummary) -> Table {
@@ -446,4 +682,23 @@ pub(crate) fn fit_table(rows: &[FitRow], reference: ThesisReference) -> Table {
         t.rows.push(cells);
     }
     t
+}
+
+#[cfg(test)]
+mod base64_tests {
+    // Guards the embedded PNG's encoding against RFC 4648's test vectors.
+    #[test]
+    fn rfc_4648_vectors() {
+        for (plain, coded) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(super::base64(plain.as_bytes()), coded);
+        }
+    }
 }

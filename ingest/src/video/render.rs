@@ -81,43 +81,95 @@ fn scene(p: &RenderParams, x: f64, y: f64) -> f64 {
         + f64::from(p.texture) * texture / 1.6
 }
 
+/// One marker image: its centre (pixels, y down) and the share of the exposure it is there
+/// (1 for a sharp marker; motion blur splits a marker into spots of smaller shares).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spot {
+    /// Centre x, pixels.
+    pub x_px: f64,
+    /// Centre y, pixels, down.
+    pub y_px: f64,
+    /// Share of the exposure, (0, 1].
+    pub weight: f64,
+}
+
+/// Renders frames of one scene: the background is computed once (it is static), each
+/// frame adds its markers and fresh noise.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    params: RenderParams,
+    scene: Vec<f32>,
+}
+
+impl Renderer {
+    /// The renderer of `params`' scene.
+    pub fn new(params: &RenderParams) -> Self {
+        let mut scene_px = Vec::with_capacity(params.width * params.height);
+        for y in 0..params.height {
+            for x in 0..params.width {
+                scene_px.push(scene(params, x as f64, y as f64) as f32);
+            }
+        }
+        Self {
+            params: params.clone(),
+            scene: scene_px,
+        }
+    }
+
+    /// A frame with `spots` (outside ones are cut off), noise drawn from `seed`.
+    pub fn render(&self, spots: &[Spot], seed: u64) -> GreyFrame {
+        let p = &self.params;
+        let mut frame = GreyFrame {
+            width: p.width,
+            height: p.height,
+            pixels: self.scene.clone(),
+        };
+        let radius = 0.3 * p.marker_diameter_px;
+        // Logistic edge of 0.4 px: a disc blurred over about a pixel.
+        let edge = 0.4;
+        let reach = (radius + 8.0 * edge).ceil() as isize;
+        let sign = match p.polarity {
+            Polarity::Bright => 1.0,
+            Polarity::Dark => -1.0,
+        };
+        for spot in spots {
+            let (cx, cy) = (spot.x_px, spot.y_px);
+            if !(cx.is_finite() && cy.is_finite()) {
+                continue;
+            }
+            let (px, py) = (cx.round() as isize, cy.round() as isize);
+            let amplitude = sign * f64::from(p.contrast) * spot.weight;
+            for y in py - reach..=py + reach {
+                for x in px - reach..=px + reach {
+                    if x < 0 || y < 0 || x as usize >= p.width || y as usize >= p.height {
+                        continue;
+                    }
+                    let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                    let cover = 1.0 / (1.0 + ((d - radius) / edge).exp());
+                    if let Some(v) = frame.pixels.get_mut(y as usize * p.width + x as usize) {
+                        *v += (amplitude * cover) as f32;
+                    }
+                }
+            }
+        }
+        let mut rng = SplitMix(seed ^ 0x5eed_0f_f4a3e5);
+        for v in &mut frame.pixels {
+            *v += (f64::from(p.noise_sigma) * rng.normal()) as f32;
+        }
+        frame
+    }
+}
+
 /// A frame with markers centred at `centres` (pixels, y down; outside ones are cut off),
 /// noise drawn from `seed`.
 pub fn render_frame(p: &RenderParams, centres: &[(f64, f64)], seed: u64) -> GreyFrame {
-    let mut frame = GreyFrame::filled(p.width, p.height, 0.0);
-    for y in 0..p.height {
-        for x in 0..p.width {
-            if let Some(v) = frame.pixels.get_mut(y * p.width + x) {
-                *v = scene(p, x as f64, y as f64) as f32;
-            }
-        }
-    }
-    let radius = 0.3 * p.marker_diameter_px;
-    // Logistic edge of 0.4 px: a disc blurred over about a pixel.
-    let edge = 0.4;
-    let reach = (radius + 8.0 * edge).ceil() as isize;
-    let sign = match p.polarity {
-        Polarity::Bright => 1.0,
-        Polarity::Dark => -1.0,
-    };
-    for &(cx, cy) in centres {
-        let (px, py) = (cx.round() as isize, cy.round() as isize);
-        for y in py - reach..=py + reach {
-            for x in px - reach..=px + reach {
-                if x < 0 || y < 0 || x as usize >= p.width || y as usize >= p.height {
-                    continue;
-                }
-                let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
-                let cover = 1.0 / (1.0 + ((d - radius) / edge).exp());
-                if let Some(v) = frame.pixels.get_mut(y as usize * p.width + x as usize) {
-                    *v += (sign * f64::from(p.contrast) * cover) as f32;
-                }
-            }
-        }
-    }
-    let mut rng = SplitMix(seed ^ 0x5eed_0f_f4a3e5);
-    for v in &mut frame.pixels {
-        *v += (f64::from(p.noise_sigma) * rng.normal()) as f32;
-    }
-    frame
+    let spots: Vec<Spot> = centres
+        .iter()
+        .map(|&(x_px, y_px)| Spot {
+            x_px,
+            y_px,
+            weight: 1.0,
+        })
+        .collect();
+    Renderer::new(p).render(&spots, seed)
 }

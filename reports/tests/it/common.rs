@@ -70,6 +70,7 @@ pub fn summary(id: &str, n_frames: usize, markers: usize) -> TrialSummary {
         ],
         reference: ThesisReference::SecondPrototype,
         confidence: None,
+        tracking: None,
     }
 }
 
@@ -116,6 +117,7 @@ pub fn trial(id: &str, n_frames: usize, markers: usize) -> TrialReport {
         contact,
         head_velocity_mps,
         fitted,
+        tracking: None,
     }
 }
 
