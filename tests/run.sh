@@ -3,8 +3,9 @@
 # installed by hand first.
 #
 # 1. Installs what the tests need when it is missing: Debian's `chromium` (the report
-#    test opens the HTML reports headless) and a venv with `rerun-sdk==0.36.3` (the
-#    `.rrd` files are checked by Rerun's own `rerun rrd verify`).
+#    test opens the HTML reports headless), Debian's `ffmpeg` (the video tests) and a venv
+#    with `rerun-sdk==0.36.3` (the `.rrd` files are checked by Rerun's own
+#    `rerun rrd verify`).
 # 2. Runs `cargo test --workspace --locked`, reusing the build of the README's first
 #    command (same target dir, same features: no second dependency build).
 # 3. Puts `peristalsis` on the PATH with the README's install line (into a temporary
@@ -46,6 +47,21 @@ if ! command -v chromium >/dev/null 2>&1; then
   fi
 fi
 command -v chromium >/dev/null 2>&1 && chromium --version
+
+# The video tests encode and decode MP4 and AVI files with the ffmpeg CLI, as
+# `peristalsis track` does; without it they fail (they are not skipped).
+if ! command -v ffmpeg >/dev/null 2>&1; then
+  if can_install && command -v apt-get >/dev/null 2>&1; then
+    echo "== installing Debian's ffmpeg (the video tests need it)"
+    as_root apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive as_root apt-get install -y -qq ffmpeg >/dev/null
+  else
+    echo "error: ffmpeg is missing and cannot be installed here (no root, no sudo, no apt-get):" \
+      "install it (apt-get install ffmpeg, brew install ffmpeg) and run again" >&2
+    exit 1
+  fi
+fi
+ffmpeg -version | head -1
 
 venv="${PERISTALSIS_VENV:-$HOME/.cache/peristalsis-venv}"
 if [ ! -x "$venv/bin/rerun" ]; then

@@ -336,12 +336,41 @@ fn settings_fingerprint(options: &AnalyzeOptions) -> String {
     )
 }
 
+/// What stands for a frames folder's content in its hash: every file's name, size and
+/// modification time (reading every frame of a long trial to see that nothing changed would
+/// cost as much as tracking it).
+fn folder_listing(dir: &Path) -> Result<Vec<u8>, PipelineError> {
+    let err =
+        |e: std::io::Error| PipelineError::Usage(format!("{}: cannot read: {e}", dir.display()));
+    let mut rows: Vec<String> = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(err)? {
+        let entry = entry.map_err(err)?;
+        let meta = entry.metadata().map_err(err)?;
+        let modified = meta
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos());
+        rows.push(format!(
+            "{}\t{}\t{modified}",
+            entry.file_name().to_string_lossy(),
+            meta.len()
+        ));
+    }
+    rows.sort();
+    Ok(rows.join("\n").into_bytes())
+}
+
 fn input_hash(input: &TrialInput, settings: &str) -> Result<u64, PipelineError> {
     let read = |p: &Path| {
         std::fs::read(p)
             .map_err(|e| PipelineError::Usage(format!("{}: cannot read: {e}", p.display())))
     };
-    let mut blobs = vec![read(&input.export)?];
+    let mut blobs = vec![if input.export.is_dir() {
+        folder_listing(&input.export)?
+    } else {
+        read(&input.export)?
+    }];
     for layer in &input.meta_layers {
         blobs.push(layer.to_string_lossy().into_owned().into_bytes());
         blobs.push(read(layer)?);

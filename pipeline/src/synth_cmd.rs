@@ -56,9 +56,9 @@ pub enum SynthFormat {
     /// MCAP (`peristalsis.MarkerFrame`, zstd chunks) with the metadata inside as the
     /// `peristalsis.trial` record; no sidecar.
     Mcap,
-    /// The trial filmed: H.264 MP4 (ffmpeg), plus the sidecar and `<stem>.centres.csv`.
+    /// The trial filmed: H.264 MP4 (ffmpeg), plus the sidecar and `<stem>.centres.tsv`.
     Mp4,
-    /// The trial filmed: MJPEG AVI (ffmpeg), plus the sidecar and `<stem>.centres.csv`.
+    /// The trial filmed: MJPEG AVI (ffmpeg), plus the sidecar and `<stem>.centres.tsv`.
     Avi,
     /// The trial filmed as a folder of 8-bit PNG frames (`--out` names the folder).
     Png,
@@ -85,7 +85,7 @@ impl SynthFormat {
 pub struct SynthArgs {
     /// Export to write (`.csv`, `.mcap`, `.mp4`, `.avi`, or a folder for `--format png`);
     /// the sidecar goes to `<stem>.toml` (not for MCAP), the ground truth and the command
-    /// line to `<stem>.truth.json`, a video's true marker centres to `<stem>.centres.csv`.
+    /// line to `<stem>.truth.json`, a video's true marker centres to `<stem>.centres.tsv`.
     #[arg(long)]
     pub out: PathBuf,
     /// File format (default: from the extension of `--out`: `.mcap`, `.mp4`, `.avi`, else
@@ -376,7 +376,7 @@ fn write_video_trial(
     format: crate::synth_video::VideoFormat,
     stem: &str,
 ) -> anyhow::Result<()> {
-    use crate::synth_video::{Camera, VideoFormat, centres_csv, write_video};
+    use crate::synth_video::{Camera, VideoFormat, centres_tsv, write_video};
     let render = peristalsis_ingest::video::RenderParams {
         width: args.frame_width,
         height: args.frame_height,
@@ -402,7 +402,7 @@ fn write_video_trial(
     let base = args.out.with_extension("");
     let beside = |ext: &str| PathBuf::from(format!("{}.{ext}", base.display()));
     write_atomic(&beside("toml"), sidecar.as_bytes())?;
-    write_atomic(&beside("centres.csv"), centres_csv(&centres).as_bytes())?;
+    write_atomic(&beside("centres.tsv"), centres_tsv(&centres).as_bytes())?;
     let command: Vec<String> = std::env::args().collect();
     let truth = serde_json::json!({
         "truth": trial.truth,

@@ -3,7 +3,7 @@
 //! unevenly lit background with sensor noise ([`peristalsis_ingest::video::Renderer`]),
 //! smeared over the exposure (motion blur), and encoded with ffmpeg (MP4 H.264, AVI MJPEG)
 //! or written as numbered images (8-bit PNG, 16-bit TIFF). The centre of every marker in
-//! every frame, the centroid of its smeared image, goes to `<stem>.centres.csv`.
+//! every frame, the centroid of its smeared image, goes to `<stem>.centres.tsv`.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -217,14 +217,15 @@ pub fn write_video(
             ])
             .args(["-s", &size, "-framerate", &rate, "-i", "-"]);
             match format {
-                // Near-lossless H.264 (crf 8) in yuv420p, the layout every player decodes.
+                // H.264 at crf 18 (visually lossless: the sensor noise is what it smooths), in
+                // yuv420p, the layout every player decodes.
                 VideoFormat::Mp4 => cmd.args([
                     "-c:v",
                     "libx264",
                     "-preset",
                     "fast",
                     "-crf",
-                    "8",
+                    "18",
                     "-pix_fmt",
                     "yuv420p",
                     "-movflags",
@@ -279,18 +280,19 @@ pub fn write_video(
     Ok(centres)
 }
 
-/// `<stem>.centres.csv`: `frame,marker,x_px,y_px` for every marker seen in every frame
+/// `<stem>.centres.tsv`: `frame\tmarker\tx_px\ty_px` (tab-separated, so that an archive
+/// scan for `.csv` trials passes it by) for every marker seen in every frame
 /// (the centroid of its smeared image), markers named as tracking names them (`m01`...,
 /// left to right in the image).
-pub fn centres_csv(centres: &[Vec<Option<(f64, f64)>>]) -> String {
+pub fn centres_tsv(centres: &[Vec<Option<(f64, f64)>>]) -> String {
     let n_markers = centres.iter().map(Vec::len).max().unwrap_or(0);
     let digits = n_markers.to_string().len().max(2);
-    let mut out = String::from("frame,marker,x_px,y_px\n");
+    let mut out = String::from("frame\tmarker\tx_px\ty_px\n");
     for (k, row) in centres.iter().enumerate() {
         // Tracking names markers left to right; the trial lists them head (right) first.
         for (rank, c) in row.iter().rev().enumerate() {
             if let Some((x, y)) = c {
-                out.push_str(&format!("{k},m{:0digits$},{x:.4},{y:.4}\n", rank + 1));
+                out.push_str(&format!("{k}\tm{:0digits$}\t{x:.4}\t{y:.4}\n", rank + 1));
             }
         }
     }

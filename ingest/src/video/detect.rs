@@ -120,6 +120,10 @@ impl DetectParams {
 /// [`detect`]).
 pub const SIGNAL_TO_NOISE: f32 = 6.0;
 
+/// Smallest peak, as a share of the third-brightest peak of the frame, that makes a
+/// candidate (see [`detect`]): compression artefacts are a few percent of a marker.
+pub const RELATIVE_PEAK_FLOOR: f32 = 0.1;
+
 /// One detected marker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
@@ -165,25 +169,178 @@ pub fn background(frames: &[&GreyFrame]) -> Option<GreyFrame> {
     })
 }
 
-/// Mean over a centred window of `2 r + 1` samples along one line, edges clamped: a
-/// running sum, O(n) whatever `r`.
-fn box_line(src: &[f32], dst: &mut [f32], r: usize) {
-    let n = src.len();
-    if n == 0 {
-        return;
+// ------------------------------------------------------------------------------------------
+// Separable filters. Each is a pass along the rows and a pass along the columns; the column
+// pass works on whole rows at a time (row y of the output from rows y - r ..= y + r of the
+// input), so both passes run over contiguous memory and the compiler vectorises them.
+// Edges are clamped (the nearest pixel repeats), as trackpy's filters do.
+// ------------------------------------------------------------------------------------------
+
+thread_local! {
+    /// Frame-sized buffers of this thread, reused from frame to frame: a fresh allocation
+    /// of this size is a fresh mapping, and its page faults cost more than the filters.
+    static POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A buffer of `len` copies of `fill`, from this thread's pool when it has one.
+fn buffer(len: usize, fill: f32) -> Vec<f32> {
+    let mut v = POOL.with(|p| p.borrow_mut().pop()).unwrap_or_default();
+    v.clear();
+    v.resize(len, fill);
+    v
+}
+
+/// Gives a buffer back to this thread's pool (at most 12 are kept).
+fn recycle(v: Vec<f32>) {
+    POOL.with(|p| {
+        let mut p = p.borrow_mut();
+        if p.len() < 12 {
+            p.push(v);
+        }
+    });
+}
+
+/// `src` with `pad` copies of its first and last sample (or of `fill`) on either side.
+fn pad_line(src: &[f32], pad: usize, fill: Option<f32>, out: &mut Vec<f32>) {
+    out.clear();
+    let first = fill.unwrap_or_else(|| src.first().copied().unwrap_or(0.0));
+    let last = fill.unwrap_or_else(|| src.last().copied().unwrap_or(0.0));
+    out.extend(std::iter::repeat_n(first, pad));
+    out.extend_from_slice(src);
+    out.extend(std::iter::repeat_n(last, pad));
+}
+
+/// Row `y + offset` of a `w`-wide image of `h` rows, clamped to the image.
+fn row_at(pixels: &[f32], w: usize, h: usize, y: usize, offset: isize) -> &[f32] {
+    let yy = (y as isize + offset).clamp(0, h as isize - 1) as usize;
+    &pixels[yy * w..(yy + 1) * w]
+}
+
+/// Convolution with a centred kernel along rows, then columns.
+fn convolve_2d(img: &GreyFrame, kernel: &[f32]) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
+    let half = kernel.len() / 2;
+    let mut rows = buffer(w * h, 0.0);
+    let mut pad = Vec::with_capacity(w + 2 * half);
+    for (src, dst) in img.pixels.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
+        pad_line(src, half, None, &mut pad);
+        for (k, &wk) in kernel.iter().enumerate() {
+            for (d, &p) in dst.iter_mut().zip(&pad[k..k + w]) {
+                *d += wk * p;
+            }
+        }
     }
-    let at = |i: isize| -> f32 {
-        let i = i.clamp(0, n as isize - 1) as usize;
-        src.get(i).copied().unwrap_or(0.0)
-    };
-    let r = r as isize;
+    let mut out = buffer(w * h, 0.0);
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
+        for (k, &wk) in kernel.iter().enumerate() {
+            let src = row_at(&rows, w, h, y, k as isize - half as isize);
+            for (d, &p) in dst.iter_mut().zip(src) {
+                *d += wk * p;
+            }
+        }
+    }
+    recycle(rows);
+    out
+}
+
+/// Mean over a centred `(2 r + 1)^2` window: running sums along rows, then running sums of
+/// whole rows down the columns (O(pixels) whatever `r`).
+fn box_mean_2d(img: &GreyFrame, r: usize) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
     let width = (2 * r + 1) as f32;
-    let mut sum: f32 = (-r..=r).map(at).sum();
-    for (i, d) in dst.iter_mut().enumerate() {
-        *d = sum / width;
-        let i = i as isize;
-        sum += at(i + r + 1) - at(i - r);
+    let mut rows = buffer(w * h, 0.0);
+    let mut pad = Vec::with_capacity(w + 2 * r);
+    for (src, dst) in img.pixels.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
+        pad_line(src, r, None, &mut pad);
+        let mut sum: f32 = pad[..2 * r + 1].iter().sum();
+        for (x, d) in dst.iter_mut().enumerate() {
+            *d = sum;
+            if x + 1 < w {
+                sum += pad[x + 2 * r + 1] - pad[x];
+            }
+        }
     }
+    let mut out = buffer(w * h, 0.0);
+    let mut sum = vec![0.0f32; w];
+    for k in -(r as isize)..=r as isize {
+        for (s, &p) in sum.iter_mut().zip(row_at(&rows, w, h, 0, k)) {
+            *s += p;
+        }
+    }
+    let scale = 1.0 / (width * width);
+    for y in 0..h {
+        for (d, &s) in out[y * w..(y + 1) * w].iter_mut().zip(&sum) {
+            *d = s * scale;
+        }
+        if y + 1 < h {
+            let (enter, leave) = (
+                row_at(&rows, w, h, y, r as isize + 1),
+                row_at(&rows, w, h, y, -(r as isize)),
+            );
+            for ((s, &a), &b) in sum.iter_mut().zip(enter).zip(leave) {
+                *s += a - b;
+            }
+        }
+    }
+    recycle(rows);
+    out
+}
+
+/// Maximum over a centred `(2 r + 1)^2` window (outside the frame counts as -inf): along
+/// rows, then over whole rows down the columns. Windows of `2^k` samples are built by
+/// doubling and two overlapping ones cover any width, so a pass costs O(log r) per pixel.
+fn max_2d(img: &GreyFrame, r: usize) -> Vec<f32> {
+    let (w, h) = (img.width, img.height);
+    let span = 2 * r + 1;
+    // Largest power of two not above the window.
+    let mut p2 = 1usize;
+    while p2 * 2 <= span {
+        p2 *= 2;
+    }
+    let mut rows = buffer(w * h, 0.0);
+    let mut pad = Vec::with_capacity(w + 2 * r);
+    let mut run = Vec::with_capacity(w + 2 * r);
+    for (src, dst) in img.pixels.chunks_exact(w).zip(rows.chunks_exact_mut(w)) {
+        pad_line(src, r, Some(f32::NEG_INFINITY), &mut pad);
+        run.clear();
+        run.extend_from_slice(&pad);
+        let mut len = 1;
+        while len < p2 {
+            // run[i] = max(pad[i .. i + 2 len]) from max(pad[i .. i + len]).
+            for i in 0..run.len() - len {
+                run[i] = run[i].max(run[i + len]);
+            }
+            len *= 2;
+        }
+        for (x, d) in dst.iter_mut().enumerate() {
+            *d = run[x].max(run[x + span - p2]);
+        }
+    }
+    // Columns: the same doubling over rows (padded with -inf rows).
+    let padded_h = h + 2 * r;
+    let mut col = buffer(padded_h * w, f32::NEG_INFINITY);
+    col[r * w..(r + h) * w].copy_from_slice(&rows);
+    recycle(rows);
+    let mut len = 1;
+    while len < p2 {
+        for y in 0..padded_h - len {
+            let (head, tail) = col.split_at_mut((y + len) * w);
+            for (a, &b) in head[y * w..(y + 1) * w].iter_mut().zip(&tail[..w]) {
+                *a = a.max(b);
+            }
+        }
+        len *= 2;
+    }
+    let mut out = buffer(w * h, 0.0);
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
+        let a = &col[y * w..(y + 1) * w];
+        let b = &col[(y + span - p2) * w..(y + span - p2 + 1) * w];
+        for ((d, &a), &b) in dst.iter_mut().zip(a).zip(b) {
+            *d = a.max(b);
+        }
+    }
+    recycle(col);
+    out
 }
 
 /// Gaussian weights of standard deviation `sigma`, truncated at 4 sigma, summing to 1.
@@ -196,64 +353,22 @@ fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     w.iter().map(|v| (v / total) as f32).collect()
 }
 
-/// Convolution of one line with a centred kernel, edges clamped.
-fn convolve_line(src: &[f32], dst: &mut [f32], kernel: &[f32]) {
-    let n = src.len() as isize;
-    let half = (kernel.len() / 2) as isize;
-    for (i, d) in dst.iter_mut().enumerate() {
-        let i = i as isize;
-        let mut acc = 0.0f32;
-        for (k, w) in kernel.iter().enumerate() {
-            let j = (i + k as isize - half).clamp(0, n - 1) as usize;
-            acc += w * src.get(j).copied().unwrap_or(0.0);
-        }
-        *d = acc;
-    }
-}
-
-/// Applies `line` to every row, then to every column (a separable 2-D filter).
-fn separable(img: &GreyFrame, mut line: impl FnMut(&[f32], &mut [f32])) -> GreyFrame {
-    let (w, h) = (img.width, img.height);
-    let mut rows = vec![0.0f32; w * h];
-    for (src, dst) in img.pixels.chunks(w.max(1)).zip(rows.chunks_mut(w.max(1))) {
-        line(src, dst);
-    }
-    let mut out = vec![0.0f32; w * h];
-    let mut src = vec![0.0f32; h];
-    let mut dst = vec![0.0f32; h];
-    for x in 0..w {
-        for (y, s) in src.iter_mut().enumerate() {
-            *s = rows.get(y * w + x).copied().unwrap_or(0.0);
-        }
-        line(&src, &mut dst);
-        for (y, d) in dst.iter().enumerate() {
-            if let Some(o) = out.get_mut(y * w + x) {
-                *o = *d;
-            }
-        }
-    }
-    GreyFrame {
-        width: w,
-        height: h,
-        pixels: out,
-    }
-}
-
 /// Band-pass (trackpy's `bandpass`): a Gaussian of 1 px removes pixel noise, minus a box
 /// mean of `2 r + 1` px removes what is larger than a marker (uneven light, texture);
 /// negative values are clipped to 0, so only marker-sized bright structure remains. Also
 /// returns the noise level of the result: the robust standard deviation (1.4826 x median
 /// absolute deviation) of the unclipped difference, which is mostly noise.
 pub fn bandpass(img: &GreyFrame, radius: usize) -> (GreyFrame, f32) {
+    if img.width == 0 || img.height == 0 || img.pixels.len() != img.width * img.height {
+        return (GreyFrame::filled(img.width, img.height, 0.0), 0.0);
+    }
     let kernel = gaussian_kernel(1.0);
-    let smooth = separable(img, |s, d| convolve_line(s, d, &kernel));
-    let large = separable(img, |s, d| box_line(s, d, radius));
-    let diff: Vec<f32> = smooth
-        .pixels
-        .iter()
-        .zip(&large.pixels)
-        .map(|(s, l)| s - l)
-        .collect();
+    let mut diff = convolve_2d(img, &kernel);
+    let large = box_mean_2d(img, radius);
+    for (d, l) in diff.iter_mut().zip(&large) {
+        *d -= l;
+    }
+    recycle(large);
     // A sample of the frame is enough for the noise level.
     let mut sample: Vec<f32> = diff.iter().step_by(5).copied().collect();
     let noise = if sample.is_empty() {
@@ -272,48 +387,15 @@ pub fn bandpass(img: &GreyFrame, radius: usize) -> (GreyFrame, f32) {
         GreyFrame {
             width: img.width,
             height: img.height,
-            pixels: diff.into_iter().map(|v| v.max(0.0)).collect(),
+            pixels: {
+                for v in &mut diff {
+                    *v = v.max(0.0);
+                }
+                diff
+            },
         },
         noise,
     )
-}
-
-/// Maximum over a centred window of `2 r + 1` samples along one line (van Herk / Gil-Werman:
-/// three comparisons per sample whatever `r`).
-fn max_line(src: &[f32], dst: &mut [f32], r: usize) {
-    let n = src.len();
-    let w = 2 * r + 1;
-    if n == 0 {
-        return;
-    }
-    // Prefix maxima within blocks of w, and suffix maxima within the same blocks, over the
-    // line padded by r on both sides with -inf.
-    let padded = n + 2 * r;
-    let value = |i: usize| -> f32 {
-        if i < r || i >= r + n {
-            f32::NEG_INFINITY
-        } else {
-            src.get(i - r).copied().unwrap_or(f32::NEG_INFINITY)
-        }
-    };
-    let mut prefix = vec![f32::NEG_INFINITY; padded];
-    let mut suffix = vec![f32::NEG_INFINITY; padded];
-    for i in 0..padded {
-        let v = value(i);
-        prefix[i] = if i % w == 0 { v } else { prefix[i - 1].max(v) };
-    }
-    for i in (0..padded).rev() {
-        let v = value(i);
-        suffix[i] = if i % w == w - 1 || i + 1 == padded {
-            v
-        } else {
-            suffix[i + 1].max(v)
-        };
-    }
-    for (i, d) in dst.iter_mut().enumerate() {
-        // Window [i, i + w - 1] of the padded line = samples i - r ..= i + r.
-        *d = suffix[i].max(prefix[i + w - 1]);
-    }
 }
 
 /// Candidates: pixels that are the maximum of their `(2 r + 1)^2` neighbourhood and above
@@ -324,20 +406,27 @@ fn local_maxima(
     threshold: f32,
     roi: [usize; 4],
 ) -> Vec<(usize, usize, f32)> {
-    let dilated = separable(img, |s, d| max_line(s, d, r));
+    if img.pixels.len() != img.width * img.height || img.width == 0 {
+        return Vec::new();
+    }
+    let dilated = max_2d(img, r);
     let [x0, y0, x1, y1] = roi;
+    let (xa, xb) = (x0.max(r), x1.min(img.width.saturating_sub(r)));
     let mut out = Vec::new();
+    if xa >= xb {
+        return out;
+    }
     for y in y0.max(r)..y1.min(img.height.saturating_sub(r)) {
-        for x in x0.max(r)..x1.min(img.width.saturating_sub(r)) {
-            let i = y * img.width + x;
-            let (Some(&v), Some(&m)) = (img.pixels.get(i), dilated.pixels.get(i)) else {
-                continue;
-            };
+        let row = y * img.width;
+        let values = &img.pixels[row + xa..row + xb];
+        let maxima = &dilated[row + xa..row + xb];
+        for (dx, (&v, &m)) in values.iter().zip(maxima).enumerate() {
             if v > threshold && v >= m {
-                out.push((x, y, v));
+                out.push((xa + dx, y, v));
             }
         }
     }
+    recycle(dilated);
     out
 }
 
@@ -424,31 +513,48 @@ pub fn detect(
         Polarity::Bright => 1.0f32,
         Polarity::Dark => -1.0,
     };
+    let mut pixels = buffer(frame.pixels.len(), 0.0);
+    match background.filter(|b| b.pixels.len() == frame.pixels.len()) {
+        Some(b) => {
+            for ((p, v), b) in pixels.iter_mut().zip(&frame.pixels).zip(&b.pixels) {
+                *p = sign * (v - b);
+            }
+        }
+        None => {
+            for (p, v) in pixels.iter_mut().zip(&frame.pixels) {
+                *p = sign * v;
+            }
+        }
+    }
     let signal = GreyFrame {
         width: frame.width,
         height: frame.height,
-        pixels: match background.filter(|b| b.pixels.len() == frame.pixels.len()) {
-            Some(b) => frame
-                .pixels
-                .iter()
-                .zip(&b.pixels)
-                .map(|(v, b)| sign * (v - b))
-                .collect(),
-            None => frame.pixels.iter().map(|v| sign * v).collect(),
-        },
+        pixels,
     };
     let (filtered, noise) = bandpass(&signal, r);
+    recycle(signal.pixels);
     // Threshold on the peak: six times the noise of the filtered frame (a Gaussian noise
     // pixel exceeds it once in 10^9, about once in 3000 frames of 960 x 360), and at least
     // a small fraction of the brightest pixel so that a noise-free flat frame yields nothing.
     let max = filtered.pixels.iter().copied().fold(0.0f32, f32::max);
     let threshold = (SIGNAL_TO_NOISE * noise).max(0.02 * max);
     let roi = params.roi.unwrap_or([0, 0, frame.width, frame.height]);
-    let mut found: Vec<Detection> = local_maxima(&filtered, r, threshold, roi)
+    let mut peaks = local_maxima(&filtered, r, threshold, roi);
+    // Compressed video has lost its sensor noise, so the noise level says little there and
+    // block and ringing artefacts of a few percent of a marker pass 6 sigma. Markers are of
+    // a kind: keep the peaks of at least a tenth of the third brightest (not the brightest,
+    // so one specular highlight does not hide the markers).
+    let mut signals: Vec<f32> = peaks.iter().map(|p| p.2).collect();
+    signals.sort_by(|a, b| b.total_cmp(a));
+    if let Some(&reference) = signals.get(2).or(signals.last()) {
+        peaks.retain(|p| p.2 >= RELATIVE_PEAK_FLOOR * reference);
+    }
+    let mut found: Vec<Detection> = peaks
         .into_iter()
         .filter_map(|(x, y, _)| refine(&filtered, x, y, r))
         .filter(|d| d.mass >= params.min_mass && d.eccentricity <= params.max_eccentricity)
         .collect();
+    recycle(filtered.pixels);
     found.sort_by(|a, b| b.mass.total_cmp(&a.mass));
     // One marker per separation: plateaus and refinements converging on the same spot.
     let min_d2 = params.separation_px * params.separation_px;
@@ -469,25 +575,54 @@ mod tests {
     use super::*;
     use crate::video::render::{RenderParams, render_frame};
 
-    // Guards the running filters against their definitions on a short line.
+    // Guards the separable filters (both passes, edges, every window up to r = 6) against
+    // their definitions computed pixel by pixel.
     #[test]
-    fn box_and_max_filters_match_brute_force() {
-        let src: Vec<f32> = (0..23).map(|i| ((i * 7919) % 13) as f32).collect();
-        for r in 0..5usize {
-            let mut boxed = vec![0.0; src.len()];
-            let mut maxed = vec![0.0; src.len()];
-            box_line(&src, &mut boxed, r);
-            max_line(&src, &mut maxed, r);
-            for i in 0..src.len() {
-                let window: Vec<f32> = (i as isize - r as isize..=i as isize + r as isize)
-                    .map(|j| src[j.clamp(0, src.len() as isize - 1) as usize])
-                    .collect();
-                let mean = window.iter().sum::<f32>() / window.len() as f32;
-                assert!((boxed[i] - mean).abs() < 1e-4, "box r {r} i {i}");
-                let lo = i.saturating_sub(r);
-                let hi = (i + r).min(src.len() - 1);
-                let max = src[lo..=hi].iter().copied().fold(f32::MIN, f32::max);
-                assert_eq!(maxed[i], max, "max r {r} i {i}");
+    fn filters_match_brute_force() {
+        let (w, h) = (17usize, 11usize);
+        let img = GreyFrame {
+            width: w,
+            height: h,
+            pixels: (0..w * h).map(|i| ((i * 7919) % 13) as f32).collect(),
+        };
+        let at = |x: isize, y: isize| {
+            img.pixels
+                [y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize]
+        };
+        let kernel = gaussian_kernel(1.0);
+        let half = (kernel.len() / 2) as isize;
+        let conv = convolve_2d(&img, &kernel);
+        for r in 0..7usize {
+            let boxed = box_mean_2d(&img, r);
+            let maxed = max_2d(&img, r);
+            let ri = r as isize;
+            for y in 0..h as isize {
+                for x in 0..w as isize {
+                    let i = y as usize * w + x as usize;
+                    let mut sum = 0.0;
+                    let mut max = f32::MIN;
+                    for dy in -ri..=ri {
+                        for dx in -ri..=ri {
+                            sum += at(x + dx, y + dy);
+                            let (xx, yy) = (x + dx, y + dy);
+                            if xx >= 0 && yy >= 0 && xx < w as isize && yy < h as isize {
+                                max = max.max(at(xx, yy));
+                            }
+                        }
+                    }
+                    let mean = sum / ((2 * r + 1) * (2 * r + 1)) as f32;
+                    assert!((boxed[i] - mean).abs() < 1e-3, "box r {r} ({x}, {y})");
+                    assert_eq!(maxed[i], max, "max r {r} ({x}, {y})");
+                    if r == 0 {
+                        let mut c = 0.0;
+                        for (ky, wy) in kernel.iter().enumerate() {
+                            for (kx, wx) in kernel.iter().enumerate() {
+                                c += wy * wx * at(x + kx as isize - half, y + ky as isize - half);
+                            }
+                        }
+                        assert!((conv[i] - c).abs() < 1e-3, "gauss ({x}, {y})");
+                    }
+                }
             }
         }
     }

@@ -99,6 +99,8 @@ pub struct FrameSource {
     files: Vec<PathBuf>,
     /// Video: decode 16-bit grey (the source has more than 8 bits per sample).
     deep: bool,
+    /// Video: packets flagged as keyframes (decodable alone).
+    n_keyframes: usize,
 }
 
 fn video_err(path: &Path, frame: Option<String>, message: impl Into<String>) -> IngestError {
@@ -223,6 +225,7 @@ fn open_images(dir: &Path) -> Result<FrameSource, IngestError> {
         container_rate_hz: None,
         files,
         deep: bit_depth > 8,
+        n_keyframes: 0,
     })
 }
 
@@ -387,16 +390,20 @@ fn open_video(path: &Path) -> Result<FrameSource, IngestError> {
         .and_then(parse_rate);
     // Packet timestamps without decoding: one packet per frame for video streams, in
     // decode order, so sorted they are the presentation times.
-    let packets = ffprobe(path, "packet=pts_time", "csv=p=0")?;
+    let packets = ffprobe(path, "packet=pts_time,flags", "csv=p=0")?;
     let packets = String::from_utf8_lossy(&packets);
     let mut times: Vec<f64> = Vec::new();
     let mut all_timed = true;
-    let mut n_frames = 0usize;
+    let (mut n_frames, mut n_keyframes) = (0usize, 0usize);
     for line in packets.lines().map(str::trim).filter(|l| !l.is_empty()) {
         n_frames += 1;
-        match line.trim_end_matches(',').parse::<f64>() {
-            Ok(t) if t.is_finite() => times.push(t),
+        let mut fields = line.split(',');
+        match fields.next().map(str::parse::<f64>) {
+            Some(Ok(t)) if t.is_finite() => times.push(t),
             _ => all_timed = false,
+        }
+        if fields.next().is_some_and(|f| f.starts_with('K')) {
+            n_keyframes += 1;
         }
     }
     if n_frames == 0 {
@@ -421,6 +428,7 @@ fn open_video(path: &Path) -> Result<FrameSource, IngestError> {
         container_rate_hz,
         files: Vec::new(),
         deep,
+        n_keyframes,
     })
 }
 
@@ -431,11 +439,14 @@ fn spawn_decoder(
     path: &Path,
     deep: bool,
     filter: Option<&str>,
+    keyframes_only: bool,
 ) -> Result<std::process::Child, IngestError> {
     let mut cmd = Command::new("ffmpeg");
-    cmd.args(["-v", "error", "-nostdin", "-i"])
-        .arg(path)
-        .args(["-map", "0:v:0"]);
+    cmd.args(["-v", "error", "-nostdin"]);
+    if keyframes_only {
+        cmd.args(["-skip_frame", "nokey"]);
+    }
+    cmd.arg("-i").arg(path).args(["-map", "0:v:0"]);
     if let Some(f) = filter {
         cmd.args(["-vf", f]);
     }
@@ -563,9 +574,8 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 }
 
 impl FrameSource {
-    /// Up to `count` frames spread evenly over the trial (all frames if there are fewer),
-    /// with their indices.
-    pub fn sample(&self, count: usize) -> Result<Vec<(usize, GreyFrame)>, IngestError> {
+    /// Up to `count` frames spread evenly over the trial (all frames if there are fewer).
+    pub fn sample(&self, count: usize) -> Result<Vec<GreyFrame>, IngestError> {
         let count = count.clamp(1, self.n_frames.max(1));
         let step = (self.n_frames / count).max(1);
         let wanted: Vec<usize> = (0..count)
@@ -573,9 +583,17 @@ impl FrameSource {
             .filter(|&i| i < self.n_frames)
             .collect();
         if self.files.is_empty() {
-            // ffmpeg decodes every frame but passes on only every step-th.
-            let filter = format!("select='not(mod(n\\,{step}))'");
-            let child = spawn_decoder(&self.path, self.deep, Some(&filter))?;
+            // Keyframes decode alone, so when there are enough of them (long videos) only
+            // they are decoded; otherwise ffmpeg decodes every frame and passes on every
+            // step-th. Either way the samples spread over the whole trial.
+            let keyframes_only = self.n_keyframes >= count && self.n_keyframes < self.n_frames;
+            let every = if keyframes_only {
+                (self.n_keyframes / count).max(1)
+            } else {
+                step
+            };
+            let filter = format!("select='not(mod(n\\,{every}))'");
+            let child = spawn_decoder(&self.path, self.deep, Some(&filter), keyframes_only)?;
             let mut out = Vec::with_capacity(count);
             drain_decoder(
                 &self.path,
@@ -583,9 +601,9 @@ impl FrameSource {
                 self.width,
                 self.height,
                 self.deep,
-                |k, frame| {
+                |_, frame| {
                     if out.len() < count {
-                        out.push((k * step, frame));
+                        out.push(frame);
                     }
                     Ok(())
                 },
@@ -599,10 +617,7 @@ impl FrameSource {
             }
             Ok(out)
         } else {
-            wanted
-                .into_iter()
-                .map(|i| self.image_frame(i).map(|f| (i, f)))
-                .collect()
+            wanted.into_iter().map(|i| self.image_frame(i)).collect()
         }
     }
 
@@ -636,7 +651,7 @@ impl FrameSource {
         &self,
         f: impl FnMut(usize, GreyFrame) -> Result<(), IngestError>,
     ) -> Result<usize, IngestError> {
-        let child = spawn_decoder(&self.path, self.deep, None)?;
+        let child = spawn_decoder(&self.path, self.deep, None, false)?;
         drain_decoder(&self.path, child, self.width, self.height, self.deep, f)
     }
 }

@@ -99,7 +99,13 @@ pub struct Spot {
 pub struct Renderer {
     params: RenderParams,
     scene: Vec<f32>,
+    /// Standard normal samples; each frame reads them from its own random offset (a frame's
+    /// noise is as random as a fresh draw for detection, at the cost of a copy).
+    noise: Vec<f32>,
 }
+
+/// Length of the renderer's noise table (2^20 normals, 4 MiB).
+const NOISE_TABLE: usize = 1 << 20;
 
 impl Renderer {
     /// The renderer of `params`' scene.
@@ -110,9 +116,12 @@ impl Renderer {
                 scene_px.push(scene(params, x as f64, y as f64) as f32);
             }
         }
+        let mut rng = SplitMix(0x9e3779b97f4a7c15);
+        let noise = (0..NOISE_TABLE).map(|_| rng.normal() as f32).collect();
         Self {
             params: params.clone(),
             scene: scene_px,
+            noise,
         }
     }
 
@@ -153,8 +162,15 @@ impl Renderer {
             }
         }
         let mut rng = SplitMix(seed ^ 0x5eed_0f_f4a3e5);
-        for v in &mut frame.pixels {
-            *v += (f64::from(p.noise_sigma) * rng.normal()) as f32;
+        let sigma = p.noise_sigma;
+        let mut at = (rng.next_u64() % (NOISE_TABLE - 4096) as u64) as usize;
+        for chunk in frame.pixels.chunks_mut(4096) {
+            // A fresh offset every 4096 pixels: no two frames share a long run of noise.
+            let len = chunk.len();
+            for (v, n) in chunk.iter_mut().zip(&self.noise[at..at + len]) {
+                *v += sigma * n;
+            }
+            at = (rng.next_u64() % (NOISE_TABLE - 4096) as u64) as usize;
         }
         frame
     }

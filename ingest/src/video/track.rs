@@ -83,6 +83,8 @@ pub struct VideoTracking {
     /// Every `preview_stride`-th frame, downsampled (empty for MP4, which the recording
     /// embeds as a video asset).
     pub preview: Vec<StillFrame>,
+    /// What tracking decided on its own (no background subtracted, ...).
+    pub warnings: Vec<String>,
 }
 
 /// The 8-bit view of a frame: 16-bit values are divided by 256.
@@ -158,7 +160,7 @@ fn workers() -> usize {
 /// one detection thread per core.
 fn detect_video_file(
     source: &FrameSource,
-    bg: &GreyFrame,
+    bg: Option<&GreyFrame>,
     params: &super::DetectParams,
     keep: &Keep,
 ) -> Result<Vec<Vec<Detection>>, IngestError> {
@@ -175,7 +177,7 @@ fn detect_video_file(
                     };
                     let Ok((index, frame)) = next else { return };
                     keep.frame(index, &frame);
-                    let found = detect(&frame, Some(bg), params);
+                    let found = detect(&frame, bg, params);
                     if let Ok(mut r) = results.lock() {
                         r.push((index, found));
                     }
@@ -202,7 +204,7 @@ fn detect_video_file(
 /// the next unread frame.
 fn detect_images(
     source: &FrameSource,
-    bg: &GreyFrame,
+    bg: Option<&GreyFrame>,
     params: &super::DetectParams,
     keep: &Keep,
 ) -> Result<Vec<Vec<Detection>>, IngestError> {
@@ -221,7 +223,7 @@ fn detect_images(
                     match source.image_frame(index) {
                         Ok(frame) => {
                             keep.frame(index, &frame);
-                            let found = detect(&frame, Some(bg), params);
+                            let found = detect(&frame, bg, params);
                             if let Ok(mut r) = results.lock()
                                 && let Some(slot) = r.get_mut(index)
                             {
@@ -257,12 +259,18 @@ fn detect_images(
 /// Tracks the markers of the video or frames folder at `path` with the sidecar's
 /// `[tracking]` settings (marker count default `robot.n_actuators`).
 pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, IngestError> {
+    let started = std::time::Instant::now();
     let source = open(path)?;
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        frames = source.n_frames,
+        "video opened"
+    );
     let tracking = &meta.tracking;
     let detect_params = tracking.detect_params();
     let link_params = tracking.link_params(meta.robot.n_actuators);
     let samples = source.sample(tracking.background_frames)?;
-    let sample_refs: Vec<&GreyFrame> = samples.iter().map(|(_, f)| f).collect();
+    let sample_refs: Vec<&GreyFrame> = samples.iter().collect();
     let bg = background(&sample_refs).ok_or_else(|| IngestError::Video {
         path: path.to_path_buf(),
         frame: None,
@@ -270,6 +278,23 @@ pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, Inges
     })?;
     let background_frames = samples.len();
     drop(samples);
+    let mut warnings = Vec::new();
+    // The median is the static scene only if the markers moved more than their size over the
+    // sampled frames. When it still holds markers (a short clip, a slow robot), subtracting
+    // it would cut holes into them: the band-pass alone removes light and texture then.
+    let ghosts = detect(&bg, None, &detect_params).len();
+    let use_background = ghosts < (link_params.n_markers / 2).max(1);
+    if !use_background {
+        warnings.push(format!(
+            "the background (median of {background_frames} frames over the trial) still shows \
+             {ghosts} markers: they moved less than their size, so no background is subtracted"
+        ));
+    }
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        background_frames,
+        "background"
+    );
     let keep = Keep {
         deep: matches!(source.kind, super::frames::VideoKind::Images { bit_depth } if bit_depth > 8),
         still_index: source.n_frames / 2,
@@ -277,11 +302,17 @@ pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, Inges
         still: Mutex::new(None),
         previews: Mutex::new(Vec::new()),
     };
+    let bg = use_background.then_some(bg);
     let detections = if source.is_video_file() {
-        detect_video_file(&source, &bg, &detect_params, &keep)?
+        detect_video_file(&source, bg.as_ref(), &detect_params, &keep)?
     } else {
-        detect_images(&source, &bg, &detect_params, &keep)?
+        detect_images(&source, bg.as_ref(), &detect_params, &keep)?
     };
+    tracing::info!(
+        ms = started.elapsed().as_millis() as u64,
+        frames = detections.len(),
+        "detected"
+    );
     if detections.is_empty() {
         return Err(IngestError::Video {
             path: path.to_path_buf(),
@@ -294,6 +325,7 @@ pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, Inges
         frame: None,
         message: e.to_string(),
     })?;
+    tracing::info!(ms = started.elapsed().as_millis() as u64, "linked");
     let n_decoded = detections.len();
     let frame_times = if meta.frame_rate_hz.is_some() {
         FrameTimes::Sidecar
@@ -324,6 +356,7 @@ pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, Inges
         background_frames,
         still: keep.still.into_inner().ok().flatten(),
         preview: previews,
+        warnings,
         source,
     })
 }
@@ -380,6 +413,6 @@ pub fn tracked_export(video: &VideoTracking) -> WinAnalyzeExport {
         points,
         extras: Vec::new(),
         row_lines: Vec::new(),
-        warnings: Vec::new(),
+        warnings: video.warnings.clone(),
     }
 }

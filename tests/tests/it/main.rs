@@ -12,3 +12,4 @@ mod mcap;
 mod rrd;
 mod simulate;
 mod trackers;
+mod video;
