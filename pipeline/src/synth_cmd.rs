@@ -389,6 +389,18 @@ fn write_video_trial(
         .into());
     }
     let camera = Camera::framing(trial, render);
+    // The fixed camera sees the whole run; a long or fast run squeezes the markers together
+    // until neighbours touch, which no tracker separates.
+    let spacing = camera.min_spacing_px(trial);
+    if spacing < 1.4 * camera.render.marker_diameter_px {
+        return Err(crate::PipelineError::Usage(format!(
+            "the run does not fit the frame at a trackable scale: neighbouring markers come \
+             {spacing:.1} px close (markers are {} px wide); shorten --duration-s, lower --rpm \
+             or widen --frame-width",
+            camera.render.marker_diameter_px
+        ))
+        .into());
+    }
     meta.calibration.metres_per_unit = Some(1.0 / camera.px_per_m);
     meta.tracking.marker_diameter_px = camera.render.marker_diameter_px;
     meta.frame_rate_hz = matches!(format, VideoFormat::Png | VideoFormat::Tiff).then_some(args.fps);

@@ -55,6 +55,20 @@ impl Camera {
         }
     }
 
+    /// The smallest distance between neighbouring markers over the trial, pixels.
+    pub fn min_spacing_px(&self, trial: &SynthTrial) -> f64 {
+        let mut min = f64::INFINITY;
+        for pair in trial.x_m.windows(2) {
+            for (a, b) in pair[0].iter().zip(&pair[1]) {
+                let d = (a - b).abs() * self.px_per_m;
+                if d.is_finite() {
+                    min = min.min(d);
+                }
+            }
+        }
+        min
+    }
+
     /// Image position of world point `(x, y)`, pixels (y down).
     fn to_px(&self, x: f64, y: f64) -> (f64, f64) {
         (

@@ -11,3 +11,4 @@ mod roundtrip;
 mod sidecar;
 mod throughput;
 mod trackers;
+mod video;
