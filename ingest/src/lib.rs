@@ -43,8 +43,8 @@ pub use encoding::TextEncoding;
 pub use error::IngestError;
 pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
 pub use load::{
-    LoadOptions, LoadedTrial, SourceFormat, load_mcap, load_trial, load_trial_with, read_sidecar,
-    resolve_meta, trial_from_export,
+    LoadOptions, LoadedTrial, Progress, SourceFormat, load_mcap, load_trial, load_trial_with,
+    read_sidecar, resolve_meta, trial_from_export,
 };
 pub use mcap_io::{
     McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file,

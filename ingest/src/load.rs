@@ -9,7 +9,7 @@ use crate::mcap_io::{
 use crate::meta::{AxisSign, TrialMeta};
 use crate::screen::{ScreenOptions, ScreenReport, screen_columns};
 use crate::tracks::{PixelTracks, Tracks};
-use crate::video::{VideoTracking, is_video_input, track_video, tracked_export};
+use crate::video::{VideoTracking, is_video_input, track_video_with, tracked_export};
 use crate::winanalyze::{Dialect, PointTrack, Unit, WinAnalyzeExport, read_winanalyze_file};
 
 /// What kind of export a trial was read from.
@@ -38,12 +38,27 @@ impl SourceFormat {
     }
 }
 
+/// Told how far tracking a video has got: `(frames done, frames in the video)`; called
+/// from the detection threads.
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
 /// Settings of [`load_trial_with`].
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LoadOptions {
+#[derive(Clone, Copy, Default)]
+pub struct LoadOptions<'a> {
     /// For a damaged MCAP file: keep the messages before the damage and mark the trial as
     /// salvaged, instead of failing.
     pub salvage: bool,
+    /// For a trial video: what to tell of the tracking's progress (a progress bar).
+    pub progress: Option<Progress<'a>>,
+}
+
+impl std::fmt::Debug for LoadOptions<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LoadOptions")
+            .field("salvage", &self.salvage)
+            .field("progress", &self.progress.is_some())
+            .finish()
+    }
 }
 
 /// A trial ready for analysis: calibrated tracks plus where everything came from.
@@ -126,7 +141,7 @@ pub fn load_trial_with(
         return load_mcap(export, Vec::new(), sidecar, options).map(|(trial, _)| trial);
     }
     let (meta, meta_source) = resolve_meta(export, meta_path)?;
-    let (raw, video) = read_export(export, &meta)?;
+    let (raw, video) = read_export_with(export, &meta, options.progress)?;
     let mut trial = trial_from_export(&raw, export, meta, meta_source)?;
     trial.video = video;
     Ok(trial)
@@ -138,8 +153,17 @@ pub fn read_export(
     export: &Path,
     meta: &TrialMeta,
 ) -> Result<(WinAnalyzeExport, Option<Box<VideoTracking>>), IngestError> {
+    read_export_with(export, meta, None)
+}
+
+/// [`read_export`], telling `progress` how far tracking a video has got.
+pub fn read_export_with(
+    export: &Path,
+    meta: &TrialMeta,
+    progress: Option<Progress<'_>>,
+) -> Result<(WinAnalyzeExport, Option<Box<VideoTracking>>), IngestError> {
     if is_video_input(export) {
-        let video = track_video(export, meta)?;
+        let video = track_video_with(export, meta, progress)?;
         Ok((tracked_export(&video), Some(Box::new(video))))
     } else {
         Ok((read_winanalyze_file(export)?, None))

@@ -196,6 +196,7 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
                 sidecar,
                 &LoadOptions {
                     salvage: args.salvage,
+                    ..Default::default()
                 },
             )?;
             let mut record = raw.trial_record.clone().unwrap_or_default();
@@ -283,6 +284,7 @@ pub fn run(args: &ConvertArgs) -> Result<Vec<PathBuf>, PipelineError> {
                     args.meta.as_deref(),
                     &LoadOptions {
                         salvage: args.salvage,
+                        ..Default::default()
                     },
                 )?
                 .tracks

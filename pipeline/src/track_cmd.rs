@@ -4,7 +4,10 @@
 
 use std::path::PathBuf;
 
+use std::io::IsTerminal as _;
+
 use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use peristalsis_ingest::LoadedTrial;
 use peristalsis_ingest::video::is_video_input;
 
@@ -46,7 +49,20 @@ pub fn run(args: &TrackArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
-    let trial = peristalsis_ingest::load_trial(&args.video, args.meta.as_deref())?;
+    let bar = frames_bar();
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let trial = peristalsis_ingest::load_trial_with(
+        &args.video,
+        args.meta.as_deref(),
+        &peristalsis_ingest::LoadOptions {
+            salvage: false,
+            progress: Some(&progress),
+        },
+    )?;
+    bar.finish_and_clear();
     for w in &trial.warnings {
         tracing::warn!("{w}");
     }
@@ -63,6 +79,22 @@ pub fn run(args: &TrackArgs) -> anyhow::Result<()> {
     );
     outln!("results: {}", dir.display());
     Ok(())
+}
+
+/// The progress bar of tracking a video (frames detected), on stderr; hidden when stderr is
+/// not a terminal and until the first frame is done (marker exports never show it).
+pub fn frames_bar() -> ProgressBar {
+    let bar = ProgressBar::hidden();
+    if std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::stderr());
+    }
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} frames tracked [{elapsed_precise}, {per_sec}, ETA {eta}]",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 /// Writes the trial folder of `track` atomically.

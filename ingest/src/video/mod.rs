@@ -16,4 +16,6 @@ pub use detect::{DetectParams, Detection, GreyFrame, Polarity, background, bandp
 pub use frames::{FrameSource, VideoKind, is_video_input};
 pub use link::{LinkError, LinkParams, LinkedTrack, assign, link};
 pub use render::{RenderParams, Renderer, Spot, render_frame};
-pub use track::{FrameTimes, StillFrame, VideoTracking, track_video, tracked_export};
+pub use track::{
+    FrameTimes, StillFrame, VideoTracking, track_video, track_video_with, tracked_export,
+};

@@ -151,6 +151,22 @@ impl Keep {
     }
 }
 
+/// Counts finished frames and tells the caller's progress hook.
+struct Tally<'a> {
+    done: AtomicUsize,
+    total: usize,
+    hook: Option<crate::load::Progress<'a>>,
+}
+
+impl Tally<'_> {
+    fn frame_done(&self) {
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Some(hook) = self.hook {
+            hook(done, self.total.max(done));
+        }
+    }
+}
+
 /// Number of detection threads: the cores, at most 8.
 fn workers() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
@@ -163,6 +179,7 @@ fn detect_video_file(
     bg: Option<&GreyFrame>,
     params: &super::DetectParams,
     keep: &Keep,
+    tally: &Tally<'_>,
 ) -> Result<Vec<Vec<Detection>>, IngestError> {
     let results: Mutex<Vec<(usize, Vec<Detection>)>> = Mutex::new(Vec::new());
     let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, GreyFrame)>(2 * workers());
@@ -181,6 +198,7 @@ fn detect_video_file(
                     if let Ok(mut r) = results.lock() {
                         r.push((index, found));
                     }
+                    tally.frame_done();
                 }
             });
         }
@@ -207,6 +225,7 @@ fn detect_images(
     bg: Option<&GreyFrame>,
     params: &super::DetectParams,
     keep: &Keep,
+    tally: &Tally<'_>,
 ) -> Result<Vec<Vec<Detection>>, IngestError> {
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
@@ -229,6 +248,7 @@ fn detect_images(
                             {
                                 *slot = Some(found);
                             }
+                            tally.frame_done();
                         }
                         Err(e) => {
                             failed.store(true, Ordering::Relaxed);
@@ -259,6 +279,15 @@ fn detect_images(
 /// Tracks the markers of the video or frames folder at `path` with the sidecar's
 /// `[tracking]` settings (marker count default `robot.n_actuators`).
 pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, IngestError> {
+    track_video_with(path, meta, None)
+}
+
+/// [`track_video`], telling `progress` of every frame detected.
+pub fn track_video_with(
+    path: &Path,
+    meta: &TrialMeta,
+    progress: Option<crate::load::Progress<'_>>,
+) -> Result<VideoTracking, IngestError> {
     let started = std::time::Instant::now();
     let source = open(path)?;
     tracing::info!(
@@ -303,10 +332,15 @@ pub fn track_video(path: &Path, meta: &TrialMeta) -> Result<VideoTracking, Inges
         previews: Mutex::new(Vec::new()),
     };
     let bg = use_background.then_some(bg);
+    let tally = Tally {
+        done: AtomicUsize::new(0),
+        total: source.n_frames,
+        hook: progress,
+    };
     let detections = if source.is_video_file() {
-        detect_video_file(&source, bg.as_ref(), &detect_params, &keep)?
+        detect_video_file(&source, bg.as_ref(), &detect_params, &keep, &tally)?
     } else {
-        detect_images(&source, bg.as_ref(), &detect_params, &keep)?
+        detect_images(&source, bg.as_ref(), &detect_params, &keep, &tally)?
     };
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,

@@ -465,7 +465,15 @@ fn load_with_salvage_marks_trial() {
     let path = write_file(dir.path(), "cut.mcap", &bytes[..bytes.len() / 2]);
     let err = load_trial(&path, None).unwrap_err();
     assert!(err.to_string().contains("cut.mcap"), "{err}");
-    let t = load_trial_with(&path, None, &LoadOptions { salvage: true }).unwrap();
+    let t = load_trial_with(
+        &path,
+        None,
+        &LoadOptions {
+            salvage: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert!(t.salvaged.is_some());
     assert!(t.tracks.n_frames() > 100);
 }
