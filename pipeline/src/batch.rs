@@ -180,15 +180,11 @@ fn is_trial_file(path: &Path) -> bool {
 /// A folder holding numbered frame images is one trial (a video as frames), not a folder
 /// of trials.
 fn is_frames_folder(path: &Path) -> bool {
-    const IMAGES: [&str; 3] = ["png", "tif", "tiff"];
     path.is_dir()
         && std::fs::read_dir(path).is_ok_and(|entries| {
             entries.flatten().take(64).any(|e| {
                 let p = e.path();
-                p.is_file()
-                    && p.extension()
-                        .and_then(|x| x.to_str())
-                        .is_some_and(|x| IMAGES.iter().any(|i| i.eq_ignore_ascii_case(x)))
+                p.is_file() && peristalsis_ingest::video::frames::is_frame_image(&p)
             })
         })
 }

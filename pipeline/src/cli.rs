@@ -304,20 +304,8 @@ fn run_analyze(args: &AnalyzeArgs) -> anyhow::Result<()> {
     options.write_rrd = !args.no_rrd;
     options.write_report = !args.no_report;
     let started = std::time::Instant::now();
-    let bar = crate::track_cmd::frames_bar();
-    let progress = |done: usize, total: usize| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    };
-    let trial = peristalsis_ingest::load_trial_with(
-        &args.export,
-        args.meta.as_deref(),
-        &peristalsis_ingest::LoadOptions {
-            salvage: args.salvage,
-            progress: Some(&progress),
-        },
-    )?;
-    bar.finish_and_clear();
+    let trial =
+        crate::track_cmd::load_with_progress(&args.export, args.meta.as_deref(), args.salvage)?;
     let analysis = analyze::analyze_loaded(trial, &options)?;
     let dir = analysis.write(&args.out, &options)?;
     tracing::info!(elapsed_ms = started.elapsed().as_millis() as u64, dir = %dir.display(), "analyzed");

@@ -49,20 +49,7 @@ pub fn run(args: &TrackArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
-    let bar = frames_bar();
-    let progress = |done: usize, total: usize| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    };
-    let trial = peristalsis_ingest::load_trial_with(
-        &args.video,
-        args.meta.as_deref(),
-        &peristalsis_ingest::LoadOptions {
-            salvage: false,
-            progress: Some(&progress),
-        },
-    )?;
-    bar.finish_and_clear();
+    let trial = load_with_progress(&args.video, args.meta.as_deref(), false)?;
     for w in &trial.warnings {
         tracing::warn!("{w}");
     }
@@ -81,9 +68,33 @@ pub fn run(args: &TrackArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// [`peristalsis_ingest::load_trial_with`] with the tracking progress bar: `analyze` and
+/// `track` load this way (for a marker export the bar never shows).
+pub fn load_with_progress(
+    export: &std::path::Path,
+    meta: Option<&std::path::Path>,
+    salvage: bool,
+) -> Result<LoadedTrial, peristalsis_ingest::IngestError> {
+    let bar = frames_bar();
+    let progress = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let trial = peristalsis_ingest::load_trial_with(
+        export,
+        meta,
+        &peristalsis_ingest::LoadOptions {
+            salvage,
+            progress: Some(&progress),
+        },
+    );
+    bar.finish_and_clear();
+    trial
+}
+
 /// The progress bar of tracking a video (frames detected), on stderr; hidden when stderr is
 /// not a terminal and until the first frame is done (marker exports never show it).
-pub fn frames_bar() -> ProgressBar {
+fn frames_bar() -> ProgressBar {
     let bar = ProgressBar::hidden();
     if std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::stderr());

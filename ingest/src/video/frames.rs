@@ -150,7 +150,8 @@ pub fn frame_number(stem: &str) -> Option<u64> {
     stem.get(start..end)?.parse().ok()
 }
 
-fn is_frame_image(path: &Path) -> bool {
+/// Whether `path` is named like a frame image (PNG or TIFF, by extension).
+pub fn is_frame_image(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| IMAGE_EXTENSIONS.iter().any(|v| v.eq_ignore_ascii_case(e)))
@@ -578,10 +579,6 @@ impl FrameSource {
     pub fn sample(&self, count: usize) -> Result<Vec<GreyFrame>, IngestError> {
         let count = count.clamp(1, self.n_frames.max(1));
         let step = (self.n_frames / count).max(1);
-        let wanted: Vec<usize> = (0..count)
-            .map(|k| k * step)
-            .filter(|&i| i < self.n_frames)
-            .collect();
         if self.files.is_empty() {
             // Keyframes decode alone, so when there are enough of them (long videos) only
             // they are decoded; otherwise ffmpeg decodes every frame and passes on every
@@ -617,7 +614,11 @@ impl FrameSource {
             }
             Ok(out)
         } else {
-            wanted.into_iter().map(|i| self.image_frame(i)).collect()
+            (0..count)
+                .map(|k| k * step)
+                .filter(|&i| i < self.n_frames)
+                .map(|i| self.image_frame(i))
+                .collect()
         }
     }
 

@@ -167,6 +167,22 @@ impl Tally<'_> {
     }
 }
 
+/// The step every detection thread runs on a frame: keep what the report and recording
+/// need, detect, count it done.
+fn detect_frame(
+    index: usize,
+    frame: &GreyFrame,
+    bg: Option<&GreyFrame>,
+    params: &super::DetectParams,
+    keep: &Keep,
+    tally: &Tally<'_>,
+) -> Vec<Detection> {
+    keep.frame(index, frame);
+    let found = detect(frame, bg, params);
+    tally.frame_done();
+    found
+}
+
 /// Number of detection threads: the cores, at most 8.
 fn workers() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
@@ -193,12 +209,10 @@ fn detect_video_file(
                         Err(_) => return,
                     };
                     let Ok((index, frame)) = next else { return };
-                    keep.frame(index, &frame);
-                    let found = detect(&frame, bg, params);
+                    let found = detect_frame(index, &frame, bg, params, keep, tally);
                     if let Ok(mut r) = results.lock() {
                         r.push((index, found));
                     }
-                    tally.frame_done();
                 }
             });
         }
@@ -241,14 +255,12 @@ fn detect_images(
                     }
                     match source.image_frame(index) {
                         Ok(frame) => {
-                            keep.frame(index, &frame);
-                            let found = detect(&frame, bg, params);
+                            let found = detect_frame(index, &frame, bg, params, keep, tally);
                             if let Ok(mut r) = results.lock()
                                 && let Some(slot) = r.get_mut(index)
                             {
                                 *slot = Some(found);
                             }
-                            tally.frame_done();
                         }
                         Err(e) => {
                             failed.store(true, Ordering::Relaxed);
