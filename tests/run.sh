@@ -9,9 +9,10 @@
 # 2. Runs `cargo test --workspace --locked`, reusing the build of the README's first
 #    command (same target dir, same features: no second dependency build).
 # 3. Puts `peristalsis` on the PATH with the README's install line (into a temporary
-#    CARGO_INSTALL_ROOT, so the user's ~/.cargo/bin is left alone) and runs every README
-#    block tagged `sh readme-example` through it, in a scratch folder that sees
-#    `fixtures/`.
+#    CARGO_INSTALL_ROOT, so the user's ~/.cargo/bin is left alone) and runs the README's
+#    first command and every line of every block tagged `sh readme-example` through it:
+#    README.md first, then every Markdown file under docs/ sorted by path, in one scratch
+#    folder that sees `fixtures/` (so an example may use what an earlier one wrote).
 # 4. Prints one closing line: `summary: N passed, N failed, N skipped`.
 #
 # A check that cannot run is never counted as passed: without chromium and without a way
@@ -90,9 +91,13 @@ echo "cargo test took $(($(date +%s) - start)) s"
 shots=$(ls "${CARGO_TARGET_DIR:-$root/target}"/tmp/browser/*.png 2>/dev/null | tr '\n' ' ' || true)
 echo "report screenshots (test artefacts): ${shots:-none}"
 
-# --- 3. the README's examples through the installed `peristalsis` -------------------
+# --- 3. the documented examples through the installed `peristalsis` ----------------
 # The install line is the README's (`cargo install ... --path pipeline`); it reuses the
-# build above and copies the binary.
+# build above and copies the binary. The examples are the README's first command, then the
+# `sh readme-example` blocks of README.md and of docs/**/*.md, in this fixed order: README.md,
+# then the docs files sorted by path (C locale), each file's blocks top to bottom. They all
+# run in one scratch folder, so a later example may read what an earlier one wrote
+# (`peristalsis open out/trial` needs the first command's output).
 install_line=$(grep -m1 -E '^cargo install .*--path pipeline' README.md || true)
 scratch="$log_dir/readme"
 mkdir -p "$scratch/bin"
@@ -122,12 +127,17 @@ else
     # The README's first command, run the way a user with `peristalsis` on the PATH would.
     main_args=$(grep -m1 -E '^cargo run .* -- analyze ' README.md | sed 's/^.* -- //')
     example main "peristalsis $main_args"
+    mapfile -t example_files < <(
+      echo README.md
+      if [ -d docs ]; then find docs -type f -name '*.md' | LC_ALL=C sort; fi
+    )
     n=0
     while IFS= read -r line; do
       n=$((n + 1))
       example "example-$n" "$line"
-    done < <(awk '/^```/ {inb = ($0 ~ /^```sh readme-example/); next} inb && NF' README.md |
-      sed 's/[[:space:]]\+#.*$//')
+    done < <(for f in "${example_files[@]}"; do
+      awk '/^```/ {inb = ($0 ~ /^```sh readme-example/); next} inb && NF' "$f"
+    done | sed 's/[[:space:]]\+#.*$//')
     # Every .rrd the examples wrote is checked by Rerun itself.
     mapfile -t rrds < <(find "$scratch" -name '*.rrd' -not -path "$scratch/fixtures/*")
     if [ "${#rrds[@]}" -gt 0 ] && "$venv/bin/rerun" rrd verify "${rrds[@]}" >"$log_dir/rrd-verify.log" 2>&1; then

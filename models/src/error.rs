@@ -13,6 +13,9 @@ pub enum ModelError {
     /// The data cannot support the requested computation.
     #[error("insufficient data: {0}")]
     InsufficientData(String),
+    /// The derive stage cannot use the marker tracks; says what is missing or wrong.
+    #[error("{0}")]
+    Tracks(String),
 }
 
 pub(crate) fn check(

@@ -6,6 +6,7 @@
 pub mod analytic;
 pub mod cam;
 pub mod controller;
+pub mod derive;
 pub mod error;
 pub mod fit;
 pub mod geometry;

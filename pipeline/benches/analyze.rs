@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 
 use peristalsis_ingest::TrialMeta;
 use peristalsis_ingest::winanalyze::{Unit, WriteOptions, write_winanalyze};
-use peristalsis_pipeline::analyze::{AnalyzeOptions, analyze};
+use peristalsis_pipeline::synth::export::{ExportLayout, to_export};
 use peristalsis_pipeline::synth::{SynthSpec, generate};
-use peristalsis_pipeline::synth_cmd::{ExportLayout, to_export};
+use peristalsis_pipeline::trial::{AnalyzeOptions, analyze};
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -85,8 +85,12 @@ fn main() {
         let trial = peristalsis_ingest::load_trial(&csv, None).expect("load");
         load_t.push(start.elapsed());
         let start = Instant::now();
-        let _ = peristalsis_pipeline::derive::derive(&trial.tracks, &trial.meta, &options.derive)
-            .expect("derive");
+        let _ = peristalsis_pipeline::trial::derive::derive(
+            &trial.tracks,
+            &trial.meta,
+            &options.derive,
+        )
+        .expect("derive");
         derive_t.push(start.elapsed());
         for (k, &variant) in options.variants.iter().enumerate() {
             let one = AnalyzeOptions {

@@ -12,15 +12,13 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use clap::{Args, ValueEnum};
+use clap::ValueEnum;
 use peristalsis_ingest::mcap_io::{self, toml_to_record};
 use peristalsis_ingest::winanalyze::{
     Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
     WinAnalyzeExport, WriteOptions, write_winanalyze,
 };
-use peristalsis_ingest::{
-    LoadOptions, McapCompression, McapWriteOptions, Tracks, TrialMeta, read_tracks_parquet,
-};
+use peristalsis_ingest::{LoadOptions, McapWriteOptions, Tracks, TrialMeta, read_tracks_parquet};
 
 use crate::error::PipelineError;
 use crate::output::{self, write_atomic};
@@ -46,31 +44,22 @@ impl Format {
     }
 }
 
-/// `peristalsis convert`.
-#[derive(Debug, Args)]
-pub struct ConvertArgs {
-    /// The input: a WINanalyze CSV export, an MCAP recording or a `tracks.parquet`.
+/// One conversion: the input, the target and how to write it.
+#[derive(Debug, Clone)]
+pub struct Conversion {
+    /// A marker export, MCAP recording, video or `tracks.parquet`.
     pub input: PathBuf,
-    /// Output format.
-    #[arg(long, value_enum)]
+    /// Target format.
     pub to: Format,
-    /// Output file (default: the input's path with the new extension).
-    #[arg(long, short)]
+    /// Output file (None: the input's path with the new extension).
     pub out: Option<PathBuf>,
-    /// Trial metadata of the input (as for `analyze`; default: the sidecar beside it).
-    #[arg(long, value_name = "TOML")]
+    /// Trial metadata of the input (None: the sidecar beside it).
     pub meta: Option<PathBuf>,
-    /// MCAP chunk compression.
-    #[arg(long, value_name = "zstd|lz4|none", default_value = "zstd")]
-    pub mcap_compression: McapCompression,
-    /// Write MCAP messages without chunks (and without indexes).
-    #[arg(long)]
-    pub mcap_unchunked: bool,
-    /// For a damaged MCAP input: convert the messages before the damage.
-    #[arg(long)]
+    /// MCAP chunking and compression.
+    pub mcap: McapWriteOptions,
+    /// Convert the messages of a damaged MCAP input before the damage.
     pub salvage: bool,
     /// Overwrite existing output files.
-    #[arg(long)]
     pub force: bool,
 }
 
@@ -180,10 +169,10 @@ fn calibrated_source(tracks: Tracks, mut record: BTreeMap<String, String>) -> So
     }
 }
 
-fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
-    let input = &args.input;
+fn read_source(job: &Conversion) -> Result<Source, PipelineError> {
+    let input = &job.input;
     // Read once; each branch uses it as a layer, a record or both.
-    let sidecar = peristalsis_ingest::read_sidecar(input, args.meta.as_deref())?;
+    let sidecar = peristalsis_ingest::read_sidecar(input, job.meta.as_deref())?;
     let sidecar_record = match &sidecar {
         Some((path, text)) => toml_record(path, text)?,
         None => BTreeMap::new(),
@@ -195,7 +184,7 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
                 Vec::new(),
                 sidecar,
                 &LoadOptions {
-                    salvage: args.salvage,
+                    salvage: job.salvage,
                     ..Default::default()
                 },
             )?;
@@ -214,7 +203,7 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
         _ => {
             if peristalsis_ingest::video::is_video_input(input) {
                 // Tracked first, as `analyze` does: what travels on is the calibrated robot.
-                let trial = peristalsis_ingest::load_trial(input, args.meta.as_deref())?;
+                let trial = peristalsis_ingest::load_trial(input, job.meta.as_deref())?;
                 return Ok(calibrated_source(trial.tracks, sidecar_record));
             }
             let table = peristalsis_ingest::read_winanalyze_file(input)?;
@@ -222,7 +211,7 @@ fn read_source(args: &ConvertArgs) -> Result<Source, PipelineError> {
                 // A tracker's file (pixels, y down, several individuals, scores): what
                 // travels on is the calibrated robot, as `analyze` sees it.
                 let (meta, meta_source) =
-                    peristalsis_ingest::resolve_meta(input, args.meta.as_deref())?;
+                    peristalsis_ingest::resolve_meta(input, job.meta.as_deref())?;
                 let trial =
                     peristalsis_ingest::trial_from_export(&table, input, meta, meta_source)?;
                 return Ok(calibrated_source(trial.tracks, sidecar_record));
@@ -256,99 +245,106 @@ fn refuse_existing(path: &Path, force: bool) -> Result<(), PipelineError> {
     Ok(())
 }
 
-/// Runs `peristalsis convert`; returns the files written.
-pub fn run(args: &ConvertArgs) -> Result<Vec<PathBuf>, PipelineError> {
-    let out = args
+/// Runs a conversion; returns the files written.
+pub fn convert(job: &Conversion) -> Result<Vec<PathBuf>, PipelineError> {
+    let out = output_path(job)?;
+    let mut written = vec![out.clone()];
+    match job.to {
+        Format::Parquet => write_parquet_tracks(job, &out)?,
+        Format::Mcap => write_mcap(job, &out)?,
+        Format::Csv => written.extend(write_csv(job, &out)?),
+    }
+    Ok(written)
+}
+
+/// `--out`, else the input with the target's extension; never the input itself, never an
+/// existing file without `--force`.
+fn output_path(job: &Conversion) -> Result<PathBuf, PipelineError> {
+    let out = job
         .out
         .clone()
-        .unwrap_or_else(|| args.input.with_extension(args.to.extension()));
+        .unwrap_or_else(|| job.input.with_extension(job.to.extension()));
     let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
     };
-    if same(&out, &args.input) {
+    if same(&out, &job.input) {
         return Err(PipelineError::Usage(format!(
             "{}: the output would overwrite the input; pass --out",
             out.display()
         )));
     }
-    refuse_existing(&out, args.force)?;
-    let mut written = vec![out.clone()];
-    match args.to {
-        Format::Parquet => {
-            let tracks = if input_kind(&args.input) == "parquet" {
-                read_tracks_parquet(&args.input)?
-            } else {
-                peristalsis_ingest::load_trial_with(
-                    &args.input,
-                    args.meta.as_deref(),
-                    &LoadOptions {
-                        salvage: args.salvage,
-                        ..Default::default()
-                    },
-                )?
-                .tracks
-            };
-            let mut df = tracks
-                .to_dataframe()
-                .map_err(|e| output::polars_err(&out, e))?;
-            let tmp = tempfile::NamedTempFile::new_in(parent(&out)).map_err(|e| {
-                PipelineError::Output {
-                    path: out.clone(),
-                    message: e.to_string(),
-                }
-            })?;
-            output::write_parquet(tmp.path(), &mut df)?;
-            output::set_public(tmp.path(), 0o644).map_err(|e| PipelineError::Output {
-                path: out.clone(),
-                message: e.to_string(),
-            })?;
-            tmp.persist(&out).map_err(|e| PipelineError::Output {
-                path: out.clone(),
-                message: e.error.to_string(),
-            })?;
-        }
-        Format::Mcap => {
-            let source = read_source(args)?;
-            let mut record = source.record;
-            record
-                .entry("trial_id".into())
-                .or_insert_with(|| toml::Value::String(source.trial_id.clone()).to_string());
-            let options = McapWriteOptions {
-                compression: args.mcap_compression,
-                chunked: !args.mcap_unchunked,
-                ..McapWriteOptions::default()
-            };
-            peristalsis_ingest::write_mcap_file(
-                &out,
-                &source.table,
-                Some(&record),
-                None,
-                &options,
-            )?;
-        }
-        Format::Csv => {
-            let source = read_source(args)?;
-            let sidecar = out.with_extension("toml");
-            if !source.record.is_empty() {
-                refuse_existing(&sidecar, args.force)?;
-            }
-            let bytes = write_winanalyze(&source.table, &WriteOptions::default());
-            write_atomic(&out, &bytes)?;
-            if !source.record.is_empty() {
-                let text = mcap_io::record_to_toml(&source.record, &args.input)?;
-                // Normalise dotted keys into tables, as a hand-written sidecar would be.
-                let table: toml::Table = toml::from_str(&text).map_err(|e| {
-                    PipelineError::Usage(format!("{}: trial metadata: {e}", args.input.display()))
-                })?;
-                let pretty = toml::to_string_pretty(&table)
-                    .map_err(|e| PipelineError::Usage(format!("trial metadata: {e}")))?;
-                write_atomic(&sidecar, pretty.as_bytes())?;
-                written.push(sidecar);
-            }
-        }
+    refuse_existing(&out, job.force)?;
+    Ok(out)
+}
+
+/// The calibrated canonical table, written to a temporary file renamed onto `out`.
+fn write_parquet_tracks(job: &Conversion, out: &Path) -> Result<(), PipelineError> {
+    let tracks = if input_kind(&job.input) == "parquet" {
+        read_tracks_parquet(&job.input)?
+    } else {
+        peristalsis_ingest::load_trial_with(
+            &job.input,
+            job.meta.as_deref(),
+            &LoadOptions {
+                salvage: job.salvage,
+                ..Default::default()
+            },
+        )?
+        .tracks
+    };
+    let mut df = tracks
+        .to_dataframe()
+        .map_err(|e| output::polars_err(out, e))?;
+    let tmp = tempfile::NamedTempFile::new_in(parent(out)).map_err(|e| PipelineError::Output {
+        path: out.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    output::write_parquet(tmp.path(), &mut df)?;
+    output::set_public(tmp.path(), 0o644).map_err(|e| PipelineError::Output {
+        path: out.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    tmp.persist(out).map_err(|e| PipelineError::Output {
+        path: out.to_path_buf(),
+        message: e.error.to_string(),
+    })?;
+    Ok(())
+}
+
+/// The raw table and the trial record as MCAP.
+fn write_mcap(job: &Conversion, out: &Path) -> Result<(), PipelineError> {
+    let source = read_source(job)?;
+    let mut record = source.record;
+    record
+        .entry("trial_id".into())
+        .or_insert_with(|| toml::Value::String(source.trial_id.clone()).to_string());
+    peristalsis_ingest::write_mcap_file(out, &source.table, Some(&record), None, &job.mcap)?;
+    Ok(())
+}
+
+/// The raw table as WINanalyze CSV, and the trial record as the sidecar beside it (returned
+/// when written).
+fn write_csv(job: &Conversion, out: &Path) -> Result<Option<PathBuf>, PipelineError> {
+    let source = read_source(job)?;
+    let sidecar = out.with_extension("toml");
+    if !source.record.is_empty() {
+        refuse_existing(&sidecar, job.force)?;
     }
-    Ok(written)
+    let bytes = write_winanalyze(&source.table, &WriteOptions::default());
+    write_atomic(out, &bytes)?;
+    if source.record.is_empty() {
+        return Ok(None);
+    }
+    let text = mcap_io::record_to_toml(&source.record, &job.input)?;
+    // Normalise dotted keys into tables, as a hand-written sidecar would be.
+    let table: toml::Table = toml::from_str(&text).map_err(|e| {
+        PipelineError::Usage(format!("{}: trial metadata: {e}", job.input.display()))
+    })?;
+    let pretty = toml::to_string_pretty(&table)
+        .map_err(|e| PipelineError::Usage(format!("trial metadata: {e}")))?;
+    write_atomic(&sidecar, pretty.as_bytes())?;
+    Ok(Some(sidecar))
 }
 
 fn parent(path: &Path) -> PathBuf {

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::analyze::Analysis;
 use crate::error::PipelineError;
 
 pub(crate) fn polars_err(path: &Path, e: PolarsError) -> PipelineError {
@@ -139,57 +138,13 @@ pub fn write_trial_dir(
     Ok(target)
 }
 
-/// `derived.parquet`: one row per frame and marker (head to tail), with the marker's
-/// velocity, local strain and contact, and the segment from this marker to the next one
-/// (null for the tail marker).
-pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
-    let d = &a.derived;
-    let (nf, nm) = (d.n_frames(), d.markers.len());
-    let n = nf * nm;
-    let opt = |v: f64| v.is_finite().then_some(v);
-    let mut frame = Vec::with_capacity(n);
-    let mut time = Vec::with_capacity(n);
-    let mut marker = Vec::with_capacity(n);
-    let mut x = Vec::with_capacity(n);
-    let mut y = Vec::with_capacity(n);
-    let mut v = Vec::with_capacity(n);
-    let mut strain = Vec::with_capacity(n);
-    let mut contact = Vec::with_capacity(n);
-    let mut seg_len = Vec::with_capacity(n);
-    let mut seg_strain = Vec::with_capacity(n);
-    let mut seg_rest = Vec::with_capacity(n);
-    for f in 0..nf {
-        for m in 0..nm {
-            frame.push(d.frame[f]);
-            time.push(d.time_s[f]);
-            marker.push(d.markers[m].as_str());
-            x.push(opt(d.x_m[m][f]));
-            y.push(opt(d.y_m[m][f]));
-            v.push(opt(d.marker_velocity_mps[m][f]));
-            strain.push(opt(d.marker_strain[m][f]));
-            contact.push(d.x_m[m][f].is_finite().then_some(d.contact[m][f]));
-            let seg = (m + 1 < nm).then_some(m);
-            seg_len.push(seg.and_then(|s| opt(d.segment_length_m[s][f])));
-            seg_strain.push(seg.and_then(|s| opt(d.segment_strain[s][f])));
-            seg_rest.push(seg.map(|s| d.segment_rest_length_m[s]));
-        }
+/// File name of every report.
+pub const REPORT_FILE: &str = "report.html";
+
+/// An error of the report renderer as an output error naming the report's path.
+pub fn report_err(path: &Path, e: peristalsis_reports::ReportError) -> PipelineError {
+    PipelineError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
     }
-    let trial = vec![a.trial_id(); n];
-    DataFrame::new(
-        n,
-        vec![
-            Column::new("trial".into(), trial),
-            Column::new("frame".into(), frame),
-            Column::new("time_s".into(), time),
-            Column::new("marker".into(), marker),
-            Column::new("x_m".into(), x),
-            Column::new("y_m".into(), y),
-            Column::new("velocity_mps".into(), v),
-            Column::new("local_strain".into(), strain),
-            Column::new("contact".into(), contact),
-            Column::new("segment_length_m".into(), seg_len),
-            Column::new("segment_strain".into(), seg_strain),
-            Column::new("segment_rest_length_m".into(), seg_rest),
-        ],
-    )
 }

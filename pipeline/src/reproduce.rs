@@ -10,34 +10,16 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::Args;
 use peristalsis_models::fit::{FitOptions, Variant};
 use peristalsis_models::sim::SimParams;
 use peristalsis_models::sim::summary::SimSummary;
 use peristalsis_reports::SourceKind;
 
-use crate::analyze::{self, AnalyzeOptions};
 use crate::compare::{self, CompareOptions, CompareRun};
 use crate::error::PipelineError;
 use crate::output;
-use crate::simulate::{self, RigidReference, SimulateOptions, SimulationOutcome};
-
-/// `peristalsis reproduce`.
-#[derive(Debug, Args)]
-pub struct ReproduceArgs {
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Simulated time of each simulation, s (the models' Fig. 31 figures use 9 s).
-    #[arg(long, value_name = "S", default_value_t = 9.0)]
-    pub duration: f64,
-    /// Folder of the committed robot fixtures (`p2-*/trial.csv` below it).
-    #[arg(long, value_name = "DIR", default_value = "fixtures")]
-    pub fixtures: PathBuf,
-    /// Skip the Rerun recordings.
-    #[arg(long)]
-    pub no_rrd: bool,
-}
+use crate::simulation::{self, RigidReference, SimulateOptions, SimulationOutcome};
+use crate::trial::{self as analyze, AnalyzeOptions};
 
 /// Runs controller presets into the given folder and returns their result folders (each with
 /// a `run.json` of kind `controller`, as `peristalsis controller run` writes them).
@@ -47,31 +29,18 @@ pub type ControllerRunner = dyn Fn(&Path) -> Result<Vec<PathBuf>, PipelineError>
 /// steps), free and in the Fig. 41 tube, each into `dir/<run id>/` as `peristalsis
 /// controller run` writes them.
 pub fn controller_presets() -> Option<Box<ControllerRunner>> {
-    use crate::controller_cmd::{ControllerRunArgs, ParamArgs, PresetArg, run_controller};
+    use crate::controller::{ControllerJob, run_controller};
+    use peristalsis_models::controller::Preset;
     Some(Box::new(|dir: &Path| {
         let mut dirs = Vec::new();
         for (preset, tube) in [
-            (PresetArg::OpenLoop, false),
-            (PresetArg::ClosedLoop, false),
-            (PresetArg::OpenLoop, true),
-            (PresetArg::ClosedLoop, true),
+            (Preset::OpenLoop, false),
+            (Preset::ClosedLoop, false),
+            (Preset::OpenLoop, true),
+            (Preset::ClosedLoop, true),
         ] {
-            let args = ControllerRunArgs {
-                params: ParamArgs {
-                    preset: Some(preset),
-                    config: None,
-                    steps: 1800,
-                    seed: None,
-                    no_noise: true,
-                },
-                tube,
-                noise_file: None,
-                profile: None,
-                schedule_file: None,
-                id: None,
-                out: dir.to_path_buf(),
-            };
-            let outcome = run_controller(&args).map_err(|e| PipelineError::Analysis {
+            let job = ControllerJob::preset_run(preset, tube, 1800, dir)?;
+            let outcome = run_controller(&job).map_err(|e| PipelineError::Analysis {
                 path: dir.to_path_buf(),
                 message: format!("controller {preset:?} (tube {tube}): {e:#}"),
             })?;
@@ -209,7 +178,7 @@ pub fn reproduce(
         };
         let id = simulation_id(waves);
         tracing::info!(%id, "simulating");
-        let outcome = simulate::run_simulation(
+        let outcome = simulation::run_simulation(
             &params,
             &id,
             &out.join("simulations"),
@@ -494,21 +463,6 @@ reads their discrete steps as slip that grows with the number of waves: with fou
 per wave, feet one wavelength apart stand together while that wavelength changes length, so \
 they must slip. The thesis's reverse slip ordering (2 against 0.92) is not in these \
 kinematics.\n\n";
-
-/// `peristalsis reproduce`.
-pub fn run(args: &ReproduceArgs) -> anyhow::Result<()> {
-    let options = ReproduceOptions {
-        duration_s: args.duration,
-        fixtures: Some(args.fixtures.clone()),
-        write_rrd: !args.no_rrd,
-        ..ReproduceOptions::default()
-    };
-    let controller = controller_presets();
-    let outcome = reproduce(&args.out, &options, controller.as_deref())?;
-    out!("{}", reproduce_markdown(&options, &outcome));
-    outln!("\nresults: {}", args.out.display());
-    Ok(())
-}
 
 #[cfg(test)]
 mod tests {

@@ -424,6 +424,67 @@ pub fn fit_table_markdown(rows: &[FitRow], reference: ThesisReference) -> String
     out
 }
 
+/// The motion table of a trial (`measure`, `value`, the thesis' figure where it has one),
+/// one list for `summary.md` and the report.
+pub(crate) fn motion_rows(s: &TrialSummary) -> Vec<[String; 3]> {
+    use crate::format::num;
+    let row =
+        |measure: &str, value: String, thesis: &str| [measure.to_owned(), value, thesis.to_owned()];
+    vec![
+        row(
+            "mean speed",
+            format!(
+                "{} m/s = {} m/min",
+                num(s.mean_speed_mps, 4),
+                num(s.mean_speed_mps * 60.0, 3)
+            ),
+            s.reference.mean_speed(),
+        ),
+        row(
+            "body length (head to tail marker)",
+            format!("{} m", num(s.body_length_m, 4)),
+            "",
+        ),
+        row(
+            "speed",
+            format!("{} body lengths/min", num(s.body_lengths_per_min, 2)),
+            s.reference.body_lengths_speed(),
+        ),
+        row(
+            "cycle frequency",
+            format!("{} Hz ({})", num(s.cycle_frequency_hz, 4), s.cycle_note),
+            s.reference.cycle(),
+        ),
+        row("cycle time", format!("{} s", num(s.cycle_time_s, 4)), ""),
+        row(
+            "stride length (eq. 2-1)",
+            format!("{} m", num(s.stride_length_m, 4)),
+            "",
+        ),
+        row(
+            "predicted stride (lossless model)",
+            format!("{} m", num(s.predicted_stride_m, 4)),
+            "",
+        ),
+        row("efficiency (eq. 2-2)", num(s.efficiency, 3), ""),
+        row(
+            "phase lag between segments",
+            format!(
+                "{}° (design {}°)",
+                num(s.phase_lag_deg.0, 1),
+                num(s.phase_lag_deg.1, 1)
+            ),
+            "",
+        ),
+        row(
+            "samples moving backwards",
+            format!("{} %", num(s.slip_fraction * 100.0, 1)),
+            "",
+        ),
+        row("segment rest length", s.rest_length_note.clone(), ""),
+    ]
+}
+
 /// The trial summary (`summary.md`).
 pub fn trial_markdown(s: &TrialSummary) -> String {
     let mut out = String::new();
@@ -442,54 +503,16 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
         "## Motion\n\n| measure | value | {} |\n|---|---|---|",
         s.reference.column_title()
     );
-    let _ = writeln!(
-        out,
-        "| mean speed | {:.4} m/s = {:.3} m/min | {} |",
-        s.mean_speed_mps,
-        s.mean_speed_mps * 60.0,
-        s.reference.mean_speed()
-    );
-    let _ = writeln!(
-        out,
-        "| body length (head to tail marker) | {:.4} m | |",
-        s.body_length_m
-    );
-    let _ = writeln!(
-        out,
-        "| speed | {:.2} body lengths/min | {} |",
-        s.body_lengths_per_min,
-        s.reference.body_lengths_speed()
-    );
-    let _ = writeln!(
-        out,
-        "| cycle frequency | {:.4} Hz ({}) | {} |",
-        s.cycle_frequency_hz,
-        s.cycle_note,
-        s.reference.cycle()
-    );
-    let _ = writeln!(out, "| cycle time | {:.4} s | |", s.cycle_time_s);
-    let _ = writeln!(
-        out,
-        "| stride length (eq. 2-1) | {:.4} m | |",
-        s.stride_length_m
-    );
-    let _ = writeln!(
-        out,
-        "| predicted stride (lossless model) | {:.4} m | |",
-        s.predicted_stride_m
-    );
-    let _ = writeln!(out, "| efficiency (eq. 2-2) | {:.3} | |", s.efficiency);
-    let _ = writeln!(
-        out,
-        "| phase lag between segments | {:.1}° (design {:.1}°) | |",
-        s.phase_lag_deg.0, s.phase_lag_deg.1
-    );
-    let _ = writeln!(
-        out,
-        "| samples moving backwards | {:.1} % | |",
-        s.slip_fraction * 100.0
-    );
-    let _ = writeln!(out, "| segment rest length | {} | |\n", s.rest_length_note);
+    for [measure, value, thesis] in motion_rows(s) {
+        // An empty thesis cell is `| |`, as a Markdown table writer leaves it.
+        let thesis = if thesis.is_empty() {
+            thesis
+        } else {
+            format!(" {thesis}")
+        };
+        let _ = writeln!(out, "| {measure} | {value} |{thesis} |");
+    }
+    out.push('\n');
     out.push_str("## Fits (eq. 3-10)\n\n");
     out.push_str(&fit_table_markdown(&s.fits, s.reference));
     out.push('\n');

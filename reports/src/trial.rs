@@ -578,61 +578,13 @@ fn motion_table(s: &TrialSummary) -> Table {
         &["measure", "value", s.reference.column_title()],
         "",
     );
-    let mut row = |m: &str, v: String, thesis: &str| {
-        t.rows
-            .push(vec![Cell::text(m), Cell::num(v), Cell::text(thesis)]);
-    };
-    row(
-        "mean speed",
-        format!(
-            "{} m/s = {} m/min",
-            num(s.mean_speed_mps, 4),
-            num(s.mean_speed_mps * 60.0, 3)
-        ),
-        s.reference.mean_speed(),
-    );
-    row(
-        "speed",
-        format!("{} body lengths/min", num(s.body_lengths_per_min, 2)),
-        s.reference.body_lengths_speed(),
-    );
-    row(
-        "body length (head to tail marker)",
-        format!("{} m", num(s.body_length_m, 4)),
-        "",
-    );
-    row(
-        "cycle frequency",
-        format!("{} Hz ({})", num(s.cycle_frequency_hz, 4), s.cycle_note),
-        s.reference.cycle(),
-    );
-    row("cycle time", format!("{} s", num(s.cycle_time_s, 4)), "");
-    row(
-        "stride length (eq. 2-1)",
-        format!("{} m", num(s.stride_length_m, 4)),
-        "",
-    );
-    row(
-        "predicted stride (lossless model)",
-        format!("{} m", num(s.predicted_stride_m, 4)),
-        "",
-    );
-    row("efficiency (eq. 2-2)", num(s.efficiency, 3), "");
-    row(
-        "phase lag between segments",
-        format!(
-            "{}° (design {}°)",
-            num(s.phase_lag_deg.0, 1),
-            num(s.phase_lag_deg.1, 1)
-        ),
-        "",
-    );
-    row(
-        "samples moving backwards",
-        format!("{} %", num(s.slip_fraction * 100.0, 1)),
-        "",
-    );
-    row("segment rest length", s.rest_length_note.clone(), "");
+    for [measure, value, thesis] in crate::markdown::motion_rows(s) {
+        t.rows.push(vec![
+            Cell::text(measure),
+            Cell::num(value),
+            Cell::text(thesis),
+        ]);
+    }
     t
 }
 
