@@ -4,7 +4,7 @@
 For each trial: `peristalsis synth` with AR(1) tracking noise (`--noise-ar1 RHO`) and a
 default sidecar (`--estimate-rest-length`), then `peristalsis analyze`; counts how often
 `value +- 1.96 std_error` and `[ci95_low, ci95_high]` contain the truth. Prints one line per
-parameter. The README's coverage table was made with:
+parameter. The coverage table of docs/science/fit.md was made with:
 
     python3 tests/interval_coverage.py --rho 0      --trials 100
     python3 tests/interval_coverage.py --rho 0.9    --trials 100

@@ -277,8 +277,15 @@ pub fn read_deeplabcut(
     let mut values: Vec<Vec<Option<f64>>> = (0..width)
         .map(|c| Vec::with_capacity(if used[c] { capacity } else { 0 }))
         .collect();
+    // Labelled data lists images in the order they were labelled (multi-animal projects
+    // do not sort them): their rows are sorted by frame below. Pose estimates are one row
+    // per video frame, in order.
+    let labelled = parts.iter().all(|p| p.likelihood.is_none());
+    // Rows shorter than the header: pandas reads the missing trailing cells as NaN, so do
+    // we (counted in a warning); longer rows are an error.
+    let mut short_rows: Vec<usize> = Vec::new();
     let mut row = |line: usize, fields: &[&str]| -> Result<(), IngestError> {
-        if fields.len() != width {
+        if fields.len() > width || fields.len() <= index_columns {
             return Err(IngestError::RowLength {
                 path: path.to_path_buf(),
                 line,
@@ -286,6 +293,9 @@ pub fn read_deeplabcut(
                 expected: width,
                 header_line: coords_row.line,
             });
+        }
+        if fields.len() < width {
+            short_rows.push(line);
         }
         let frame = frame_of(&fields[..index_columns]).unwrap_or(frames.len() as u64);
         let frame = u32::try_from(frame).map_err(|_| IngestError::InvalidCell {
@@ -299,6 +309,7 @@ pub fn read_deeplabcut(
         })?;
         if let Some(&last) = frames.last()
             && frame <= last
+            && !labelled
         {
             return Err(IngestError::NotIncreasing {
                 path: path.to_path_buf(),
@@ -323,7 +334,10 @@ pub fn read_deeplabcut(
                 field: c,
                 header: (&bodyparts_row.fields[c], &coords_row.fields[c]),
             };
-            values[c].push(number_cell(fields[c], &at)?);
+            values[c].push(match fields.get(c) {
+                Some(cell) => number_cell(cell, &at)?,
+                None => None,
+            });
         }
         Ok(())
     };
@@ -345,14 +359,23 @@ pub fn read_deeplabcut(
         }
     }
 
+    if labelled {
+        sort_by_frame(&mut frames, &mut row_lines, &mut values, path)?;
+    }
     let mut warnings = Vec::new();
+    if let Some(first) = short_rows.first() {
+        warnings.push(format!(
+            "{} row(s) shorter than the header (first at line {first}): their missing \
+             trailing cells are gaps, as pandas reads them",
+            short_rows.len()
+        ));
+    }
     if !ignored.is_empty() {
         warnings.push(format!(
             "DeepLabCut coords other than x, y, likelihood were ignored: {}",
             ignored.into_iter().collect::<Vec<_>>().join(", ")
         ));
     }
-    let labelled = parts.iter().all(|p| p.likelihood.is_none());
     let individuals: Vec<String> =
         parts
             .iter()
@@ -411,6 +434,38 @@ pub fn read_deeplabcut(
         row_lines,
         warnings,
     })
+}
+
+/// Puts labelled-data rows in frame order (the values of every column with them); two
+/// rows of the same frame are an error naming both lines.
+fn sort_by_frame(
+    frames: &mut Vec<u32>,
+    row_lines: &mut Vec<usize>,
+    values: &mut [Vec<Option<f64>>],
+    path: &Path,
+) -> Result<(), IngestError> {
+    if frames.windows(2).all(|w| w[0] < w[1]) {
+        return Ok(());
+    }
+    let mut order: Vec<usize> = (0..frames.len()).collect();
+    order.sort_by_key(|&i| (frames[i], row_lines[i]));
+    if let Some(w) = order.windows(2).find(|w| frames[w[0]] == frames[w[1]]) {
+        return Err(IngestError::TrackerLayout {
+            path: path.to_path_buf(),
+            line: row_lines[w[1]],
+            format: "DeepLabCut CSV",
+            message: format!(
+                "frame {} is labelled twice (also at line {}); expected one row per image",
+                frames[w[0]], row_lines[w[0]]
+            ),
+        });
+    }
+    *frames = order.iter().map(|&i| frames[i]).collect();
+    *row_lines = order.iter().map(|&i| row_lines[i]).collect();
+    for column in values.iter_mut().filter(|c| !c.is_empty()) {
+        *column = order.iter().map(|&i| column[i]).collect();
+    }
+    Ok(())
 }
 
 /// The frame number of a row index: an integer, or the last number in an image name

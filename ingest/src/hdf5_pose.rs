@@ -108,11 +108,30 @@ pub fn read_hdf5_pose(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, Ing
         cx.format = DLC;
         return read_deeplabcut(&cx, &root, &key);
     }
+    if let Some(key) = pandas_fixed_group(&root) {
+        return Err(cx.err(
+            format!("/{key}"),
+            "a pandas DataFrame in pandas' fixed format, as DeepLabCut 2.3 and later write \
+             labelled data (`CollectedData_<scorer>.h5`); read its CSV twin \
+             `CollectedData_<scorer>.csv` beside it, which holds the same labels",
+        ));
+    }
     Err(cx.err(
         "/",
         "neither a SLEAP analysis file (no /tracks) nor a DeepLabCut pose table (no \
          /df_with_missing/table); expected one of them",
     ))
+}
+
+/// The top-level group of a DataFrame in pandas' fixed format (`block0_values` beside the
+/// axis datasets: `axis0`, or `axis0_level0`, `axis0_label0`, ... for a MultiIndex), if
+/// there is one.
+fn pandas_fixed_group(root: &Group) -> Option<String> {
+    root.groups().ok()?.into_iter().find(|g| {
+        root.group(g).and_then(|g| g.datasets()).is_ok_and(|d| {
+            d.iter().any(|d| d == "block0_values") && d.iter().any(|d| d.starts_with("axis0"))
+        })
+    })
 }
 
 // ------------------------------------------------------------------------------------------
@@ -940,7 +959,8 @@ fn record_layout(
                     object,
                     format!(
                         "field `index` is {}; expected integer frame numbers (a labelled-data \
-                         file indexed by image names is not a pose estimate)",
+                         file indexed by image names is not a pose estimate: read its CSV \
+                         twin `CollectedData_<scorer>.csv`, which holds the same labels)",
                         type_name(&m.datatype)
                     ),
                 ));
@@ -1495,6 +1515,30 @@ mod tests {
         )
         .expect_err("control");
         assert!(err.to_string().contains("control character"), "{err}");
+    }
+
+    // Guards the message for DeepLabCut 2.3+ labelled data (pandas' fixed format, a
+    // MultiIndex over `block0_values`): it names the group and the CSV twin to read.
+    #[test]
+    fn pandas_fixed_format_points_to_the_csv() {
+        let mut b = hdf5_pure::FileBuilder::new();
+        let mut g = b.create_group("df_with_missing");
+        g.create_dataset("axis0_level0")
+            .with_ascii_strings(&["dlc"])
+            .expect("level");
+        g.create_dataset("block0_values")
+            .with_f64_data(&[1.0, 2.0])
+            .with_shape(&[1, 2]);
+        b.add_group(g.finish());
+        let bytes = b.finish().expect("file");
+        let e = read_hdf5_pose(&bytes, Path::new("CollectedData_dlc.h5")).expect_err("fixed");
+        let message = e.to_string();
+        assert!(
+            message.contains("/df_with_missing")
+                && message.contains("fixed format")
+                && message.contains("CollectedData_<scorer>.csv"),
+            "{message}"
+        );
     }
 
     // Guards the DeepLabCut layout: a multi-animal table under another key (`df`),

@@ -1,6 +1,6 @@
 //! Readers for motion-capture exports of worm-robot trials.
 //!
-//! Every reader produces the same canonical [`Tracks`] table (see the crate README for the
+//! Every reader produces the same canonical [`Tracks`] table (see docs/formats/ for the
 //! WINanalyze CSV dialect it accepts), calibrated to metres with +x the direction of travel.
 //!
 //! * [`read_winanalyze`] parses a WINanalyze CSV export into its raw table (file units);

@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! #multi:                                   (only when several tracks are exported)
-//! \tseg01\t\tseg02\t                        (track-name row: a name over each track's columns)
+//! \tseg01\t\tseg02\t                        (track-name row: a name over each track's columns;
+//!                                           one track alone: `seg01` on its own)
 //! t\tx\ty\tx\ty                             (column row)
 //! 0.000\t0.575\t6.417E-2\t0.545\t6.064E-2
 //! ```
@@ -58,14 +59,21 @@ fn is_column_row(row: &str) -> bool {
 }
 
 /// Whether `text` starts like a Tracker data export: a `#multi:` line, or a track-name
-/// row (first cell empty) above a column row (`t`, ..., `x`, `y`).
+/// row above a column row (`t`, ..., `x`, `y`). The name row of several tracks starts with
+/// an empty cell (over `t`); a single track's export names it alone on the line
+/// (`mass_A`), as Tracker writes it.
 pub fn is_tracker(text: &str) -> bool {
     let mut it = content_lines(text).map(|(_, l)| l);
     match (it.next(), it.next()) {
         (Some(first), _) if first.trim() == MULTI => true,
         (Some(names), Some(columns)) => {
             let sep = separator_of(columns);
-            cells(names, sep).next() == Some("") && is_column_row(columns)
+            is_column_row(columns) && {
+                let mut name_cells = cells(names, sep);
+                let first = name_cells.next();
+                first == Some("")
+                    || (first.is_some_and(|n| !n.is_empty()) && name_cells.next().is_none())
+            }
         }
         _ => false,
     }

@@ -147,11 +147,20 @@ pub(crate) fn decimal_cell(
     if cell.is_empty() || cell.eq_ignore_ascii_case("nan") {
         return Ok(None);
     }
-    let parsed = if decimal_comma {
-        crate::decimal::parse_comma_number(cell.as_bytes(), false)
-    } else {
-        crate::decimal::parse_point_number(cell)
+    let parse = |cell: &str| {
+        if decimal_comma {
+            crate::decimal::parse_comma_number(cell.as_bytes(), false)
+        } else {
+            crate::decimal::parse_point_number(cell)
+        }
     };
+    // Java's number formats write the Unicode minus sign (U+2212) in some locales (Tracker
+    // 6 in Norwegian: `5,426E−3`); only then is the cell copied.
+    let parsed = parse(cell).or_else(|| {
+        cell.contains('\u{2212}')
+            .then(|| parse(&cell.replace('\u{2212}', "-")))
+            .flatten()
+    });
     let Some(v) = parsed else {
         return Err(IngestError::InvalidCell {
             path: at.path.to_path_buf(),

@@ -1,7 +1,7 @@
 //! WINanalyze CSV exports: a tolerant reader and a writer for every dialect variant.
 //!
 //! WINanalyze has no published export specification, so the reader accepts the family of
-//! variants seen in practice (see the crate README for the precise rules):
+//! variants seen in practice (docs/formats/winanalyze.md has the precise rules):
 //!
 //! * optional title lines and `Key: value` metadata lines above the header row
 //!   (`Frame rate: 100`, `Unit: mm`, `Project: ...`);

@@ -49,7 +49,7 @@ pub struct RobotDesign {
 /// of the Table 1 robot (0.33 m), far beyond what a peristaltic robot can do.
 pub const MAX_PLAUSIBLE_SPEED_MPS: f64 = 1.0;
 
-/// Settings of the derive stage. Defaults are documented in the README.
+/// Settings of the derive stage. Defaults and why: docs/science/derive.md.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeriveOptions {
     /// Savitzky-Golay window for velocities, s (rounded to an odd number of samples, at

@@ -5,7 +5,7 @@
 //! HTML reports: [`trial_html`], [`batch_html`], [`comparison_html`], [`controller_html`],
 //! [`simulation_html`]. Every plot sits in `<figure class="plot" data-plot="NAME">` holding
 //! exactly one inline `<svg>`; a plot that cannot be drawn (no finite data) is a
-//! `<figure class="plot-empty" data-plot="NAME">` with a note. See `reports/README.md`.
+//! `<figure class="plot-empty" data-plot="NAME">` with a note. See docs/html-reports.md.
 
 mod batch;
 pub mod colour;

@@ -38,8 +38,8 @@ impl Estimate {
 /// How the fit tables read: the one place that says what `±` and the brackets are.
 pub const ESTIMATE_LEGEND: &str = "Q values read `value ± standard error [95 % interval]`: the \
      standard error assumes independent residuals and is too small when tracking noise is \
-     autocorrelated; the interval does not assume that (cam-cycle block sandwich, README \
-     \"Fit\"), so it is the one to quote.";
+     autocorrelated; the interval does not assume that (cam-cycle block sandwich, \
+     docs/science/fit.md), so it is the one to quote.";
 
 /// One row of the fit table.
 #[derive(Debug, Clone, PartialEq)]

@@ -503,3 +503,80 @@ proptest! {
         }
     }
 }
+
+/// Reads `text` as the file `name` would be read.
+fn read_text(name: &str, text: &str) -> Result<WinAnalyzeExport, IngestError> {
+    read_winanalyze(text.as_bytes(), Path::new(name))
+}
+
+// Guards the layout of real single-track Tracker exports (seen in files saved by Tracker 5
+// and 6): the track's name alone on the first line, no leading delimiter; Tracker 6 in a
+// decimal-comma locale writes the exponent's minus as U+2212.
+#[test]
+fn tracker_single_track_as_tracker_saves_it() {
+    let text = "mass_A\r\nt\tx\ty\r\n0,000\t5,426E\u{2212}3\t0,407\r\n0,033\t1,037E\u{2212}2\t\u{2212}0,404\r\n";
+    let export = read_text("Ball-1.txt", text).expect("single track");
+    assert_eq!(export.dialect.format, TextFormat::Tracker);
+    assert_eq!(export.points.len(), 1);
+    let p = &export.points[0];
+    assert_eq!(p.name, "mass_A");
+    assert_eq!(p.x, vec![Some(5.426e-3), Some(1.037e-2)]);
+    assert_eq!(p.y, vec![Some(0.407), Some(-0.404)]);
+    // Semicolons and a UTF-8 BOM, as other exports of the same layout.
+    let text = "\u{feff}Kule\nt;x;y;v_{x}\n0.0;1.5E-1;2.0E-1;\n1.0E-2;1.6E-1;2.1E-1;1.0\n";
+    let export = read_text("data.txt", text).expect("semicolon single track");
+    assert_eq!(export.points[0].name, "Kule");
+    assert_eq!(export.points[0].x, vec![Some(0.15), Some(0.16)]);
+}
+
+const DLC_MULTI_HEAD: &str =
+    "scorer,dlc,dlc,dlc,dlc\nindividuals,a,a,b,b\nbodyparts,p,p,q,q\ncoords,x,y,x,y\n";
+
+// Guards multi-animal labelled data, whose rows are in labelling order, not frame order
+// (DeepLabCut's own CollectedData files): read in frame order, every value with its row;
+// an image labelled twice is an error naming both lines.
+#[test]
+fn labelled_rows_in_any_order_are_sorted_by_frame() {
+    let text = format!(
+        "{DLC_MULTI_HEAD}labeled-data/v/img26.png,1,2,3,4\nlabeled-data/v/img11.png,5,6,,\nlabeled-data/v/img17.png,9,10,11,12\n"
+    );
+    let export = read_text("CollectedData_dlc.csv", &text).expect("unordered labels");
+    assert_eq!(export.frame, Some(vec![11, 17, 26]));
+    assert_eq!(export.row_lines, vec![6, 7, 5]);
+    assert_eq!(export.points[0].x, vec![Some(5.0), Some(9.0), Some(1.0)]);
+    assert_eq!(export.points[1].y, vec![None, Some(12.0), Some(4.0)]);
+    let text = format!(
+        "{DLC_MULTI_HEAD}labeled-data/v/img26.png,1,2,3,4\nlabeled-data/v/img26.png,5,6,7,8\n"
+    );
+    let e = read_text("CollectedData_dlc.csv", &text).expect_err("twice");
+    let message = e.to_string();
+    assert!(
+        message.contains("CollectedData_dlc.csv:6:") && message.contains("line 5"),
+        "{message}"
+    );
+    // Pose estimates stay one row per frame, in order.
+    let text = "scorer,s,s,s\nbodyparts,p,p,p\ncoords,x,y,likelihood\n1,1,2,0.9\n0,1,2,0.9\n";
+    let e = read_text("pose.csv", text).expect_err("pose rows out of order");
+    assert!(e.to_string().contains("pose.csv:5"), "{e}");
+}
+
+// Guards rows shorter than the header (files pandas reads with NaN for the missing trailing
+// cells): gaps, and a warning counting them; a longer row stays an error.
+#[test]
+fn short_deeplabcut_rows_are_gaps() {
+    let text = "scorer,s,s,s,s,s,s\nbodyparts,p,p,p,q,q,q\ncoords,x,y,likelihood,x,y,likelihood\n0,1,2,0.9,3,4,0.8\n1,1,2,0.9\n";
+    let export = read_text("short.csv", text).expect("short row");
+    assert_eq!(export.points[1].x, vec![Some(3.0), None]);
+    assert_eq!(export.points[1].confidence, Some(vec![Some(0.8), None]));
+    assert!(
+        export
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 row(s) shorter") && w.contains("line 5")),
+        "{:?}",
+        export.warnings
+    );
+    let text = "scorer,s,s,s\nbodyparts,p,p,p\ncoords,x,y,likelihood\n0,1,2,0.9,7\n";
+    let e = read_text("long.csv", text).expect_err("long row");
+    assert!(e.to_string().contains("long.csv:4"), "{e}");
+}

@@ -15,7 +15,7 @@
 //! The torsional springs (Table 2, 6 N m/rad) follow `SimParams::torsion_model`:
 //! - `SpringPair` (default): two linear spring joints across each torsional pin
 //!   ([`add_spring_pair`]), implicit like the actuators, so stable and within 10 % of the
-//!   converged speeds at the 1 ms step (README, "Torsional springs").
+//!   converged speeds at the 1 ms step (docs/science/simulation.md, "Torsional springs").
 //! - `Explicit`: the torque `-k theta` (theta = bending from the straight, as-built strand)
 //!   applied to the two pieces before every step, and an implicit pin damper `c + k dt`
 //!   (force-based velocity motor). Converges only at 0.25 ms: the torque stays fixed over
@@ -579,7 +579,7 @@ mod tests {
         // Guards the finding behind `TorsionModel`: in rapier2d-f64 0.36.1 a force-based 2-D
         // angular position motor (k = 600 N m/rad) lets a pinned piece under 0.08 N m creep
         // at a constant rate (a damper) instead of holding 0.08 / 600 rad. If rapier fixes
-        // this, the test fails: revisit the torsion model and the README.
+        // this, the test fails: revisit the torsion model and docs/science/simulation.md.
         let (mut world, _, piece) = pinned_piece(|pin| {
             pin.motor_position(JointAxis::AngX, 0.0, 600.0, 0.0)
                 .motor_model(JointAxis::AngX, MotorModel::ForceBased)

@@ -10,7 +10,7 @@
 //! position is held (equal and opposite slip). No mass, no friction, no sag.
 //!
 //! The continuous model of ch. 3 has a moving anchor and gives every wave count the same
-//! speed; twelve rigid segments already give Fig. 31's ordering (README, "Rigid no-slip
+//! speed; twelve rigid segments already give Fig. 31's ordering (docs/science/simulation.md, "Rigid no-slip
 //! reference").
 
 use super::actuation::eq_7_1_length_m;

@@ -66,7 +66,7 @@ impl TorsionModel {
 }
 
 /// Every parameter of the simulation. Defaults: Table 2 and eq. 7-1 of the thesis; values the
-/// thesis does not state are marked "(chosen)" and explained in the README.
+/// thesis does not state are marked "(chosen)" and explained in docs/science/simulation.md.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimParams {
@@ -103,7 +103,7 @@ pub struct SimParams {
     /// 0.2437 m, which Table 2 confirms: its shortest one-wave segment, 0.073 m at the relaxed
     /// 0.48 m hoop, gives `sqrt(0.073^2 + 0.48^2) / 2` = 0.2428 m. `Some(0.168)` is the bar that
     /// Table 2's longest segment (0.27 m) at the shortest eq. 7-1 hoop (0.20 m) would imply
-    /// (README, "What was tried"). A bar shorter than half the relaxed hoop cannot reach it:
+    /// (docs/science/simulation.md, "What was tried for the slip ordering"). A bar shorter than half the relaxed hoop cannot reach it:
     /// the body is then built at the axial rest length instead.
     pub mesh_bar_length_m: Option<f64>,
     /// Rigid pieces per bar (3).
@@ -115,7 +115,7 @@ pub struct SimParams {
     /// the spring-pair model).
     pub torsion_damping_nms_per_rad: f64,
     /// How the torsional springs are integrated (default [`TorsionModel::SpringPair`], the
-    /// Table 2 springs; see `sim/build.rs` and the README, "Torsional springs").
+    /// Table 2 springs; see `sim/build.rs` and docs/science/simulation.md, "Torsional springs").
     pub torsion_model: TorsionModel,
     /// Hoop actuator stiffness, N/m (640).
     pub actuator_stiffness_n_per_m: f64,

@@ -443,7 +443,7 @@ fn fig31_one_wave_fastest_three_slowest_within_factor_two() {
     // Fig. 32/33: three waves lose more strain than one (thesis 0.24 < 0.4). The slip
     // ordering (thesis Q_slip/Q_strain 2 for one wave > 0.92 for three) does not hold here
     // (1.71 < 2.84; the three-wave body really slips more, retrograde 0.33 against 0.05) and
-    // is only reported (models/README.md, "What was tried for the slip ordering").
+    // is only reported (docs/science/simulation.md, "What was tried for the slip ordering").
     assert!(q.iter().all(|(qs, _)| *qs > 0.0 && *qs <= 1.5));
     assert!(
         q[2].0 < q[0].0,

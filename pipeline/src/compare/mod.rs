@@ -13,7 +13,9 @@
 //! cannot be read, stops the comparison with exit code 2 and names the folder and what was
 //! expected. A comparison silently missing a run would mislead, so there is no skipping.
 
-use crate::record::comparison::log_comparison;
+use rrd::log_comparison;
+
+pub mod rrd;
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Component, Path, PathBuf};

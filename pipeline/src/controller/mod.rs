@@ -10,7 +10,7 @@
 //!   `IHoopLeft`, `LML`, `HML`. Values are the state after the step (as `MovieStorage`).
 //! - `tracks.parquet`, `derived.parquet`, `fit.json`, `analysis.rrd`: the `analyze` outputs
 //!   on the controller's marker tracks (see [`controller_meta`] for the scale);
-//! - `summary.md`, `run.json`, `report.html`, `<id>.rrd` (see [`crate::record::controller`]).
+//! - `summary.md`, `run.json`, `report.html`, `<id>.rrd` (see [`rrd`]).
 //!
 //! `sweep` writes `<out>/<id>/{sweep.parquet, sweep.rrd, report.html, summary.md}`.
 //!
@@ -28,6 +28,7 @@ use peristalsis_models::controller::{ControllerError, ControllerParams, Fig40Pro
 use crate::error::PipelineError;
 
 pub mod files;
+pub mod rrd;
 pub mod run;
 pub mod summary;
 pub mod sweep;

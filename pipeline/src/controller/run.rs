@@ -277,10 +277,10 @@ fn write_run_folder(
         )?;
         output::write_file(&dir.join("report.html"), files.report_html.as_bytes())?;
         let rrd = dir.join(format!("{id}.rrd"));
-        crate::record::controller::write_run_rrd(
+        super::rrd::write_run_rrd(
             &rrd,
             id,
-            &crate::record::controller::RunRecording {
+            &super::rrd::RunRecording {
                 run: &network.run,
                 kin: &network.kin,
                 seconds_per_step: SECONDS_PER_STEP,

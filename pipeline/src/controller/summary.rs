@@ -146,7 +146,7 @@ pub(crate) fn run_summary_markdown(
     s.push_str(
         "| in the narrowing tube the closed loop lowers its mean activation relative to the \
          open loop, with little speed loss (Fig. 41, 42) | compare `run.json` of the \
-         `--tube` runs of both presets (README) |\n",
+         `--tube` runs of both presets (docs/science/controller.md) |\n",
     );
     if !warnings.is_empty() {
         s.push_str("\n## Warnings\n\n");

@@ -126,12 +126,12 @@ fn write_sweep_folder(
         output::write_file(&dir.join("report.html"), html.as_bytes())?;
         output::write_file(&dir.join("summary.md"), summary.as_bytes())?;
         let rrd = dir.join("sweep.rrd");
-        crate::record::controller::write_sweep_rrd(&rrd, id, result, SECONDS_PER_STEP).map_err(
-            |e| PipelineError::Output {
+        super::rrd::write_sweep_rrd(&rrd, id, result, SECONDS_PER_STEP).map_err(|e| {
+            PipelineError::Output {
                 path: rrd.clone(),
                 message: e.to_string(),
-            },
-        )
+            }
+        })
     })
 }
 

@@ -1,8 +1,8 @@
 //! Rerun recordings, written headless to `.rrd` files: one analyzed trial ([`trial`]), a
-//! tracked video ([`video`]), a simulation ([`simulation`]), a controller run or sweep
-//! ([`controller`]), a comparison ([`comparison`]); their default layouts ([`blueprint`]);
-//! reading one back ([`read`]). This module holds what they share: names, colours, errors
-//! and the atomic writer.
+//! tracked video ([`video`]), their default layouts ([`blueprint`]), reading one back
+//! ([`read`]), and what every recording shares: names, colours, errors and the atomic
+//! writer. The jobs' own recordings sit next to the jobs (`simulation::rrd`,
+//! `controller::rrd`, `compare::rrd`) and write through this module.
 //!
 //! [`write_rrd`] logs everything through a [`re_sdk::RecordingStream`] whose only sink encodes
 //! the messages, as the SDK hands them over, into a temporary file next to the destination; once
@@ -31,10 +31,7 @@ use re_sdk_types::archetypes::{Points2D, Transform3D};
 use re_sdk_types::components::{Color, Radius};
 
 mod blueprint;
-pub mod comparison;
-pub mod controller;
 mod read;
-pub mod simulation;
 mod trial;
 mod video;
 

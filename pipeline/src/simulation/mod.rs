@@ -14,7 +14,9 @@
 //! diameter of `relaxed height / pi`, so that the eq. 6-7 circumference is the mesh's relaxed
 //! height as in [`SimParams::robot_geometry`].
 
-use crate::record::simulation::log_simulation;
+use rrd::log_simulation;
+
+pub mod rrd;
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};

@@ -64,7 +64,7 @@ impl Analysis {
                         "rmse_velocity_mps": num(f.rmse_velocity_mps),
                         "r2_position": num(f.r2_position),
                         "r2_velocity": num(f.r2_velocity),
-                        // Clipped fits: what the plane does to a foot at it (README, Fit).
+                        // Clipped fits: what the plane does to a foot at it (docs/science/fit.md, "Clipping plane").
                         "stance_velocity_mps": self.stance(f).map(|s| num(s.velocity_mps)),
                         "net_slip": self.stance(f).map(|s| num(s.net_slip)),
                         "iterations": f.iterations,

@@ -13,7 +13,7 @@ use peristalsis_tests::{run, stderr, stdout};
 use polars::prelude::*;
 
 /// Simulated time of the shared runs: the 1-wave window then covers 1.5 cam cycles after
-/// 3.7 s of settling (ramp + start-up), enough for a stable speed (README: 0.164 body
+/// 3.7 s of settling (ramp + start-up), enough for a stable speed (docs/science/simulation.md, "Torsional springs": 0.164 body
 /// lengths/s over 9 s runs; the factor 2 between 1 and 3 waves leaves a wide margin).
 const DURATION: &str = "7";
 

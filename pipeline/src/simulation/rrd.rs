@@ -8,8 +8,10 @@ use re_sdk::{EntityPath, RecordingStream, SerializedComponentColumn};
 use re_sdk_types::archetypes::{LineStrips2D, Points2D, Scalars, SeriesLines, Transform3D};
 use re_sdk_types::components::{LineStrip2D, Radius};
 
-use super::{CONTACT_RGB, FREE_RGB, NEUTRAL_RGB, RecordError, TIMELINE_FRAME, TIMELINE_TIME, rgb};
-use crate::simulation::RECORDING_RATE_HZ;
+use super::RECORDING_RATE_HZ;
+use crate::record::{
+    CONTACT_RGB, FREE_RGB, NEUTRAL_RGB, RecordError, TIMELINE_FRAME, TIMELINE_TIME, rgb,
+};
 
 // Okabe–Ito colours: contact and free feet as the trial's markers, bars in the neutral grey.
 const BAR_RGB: (u8, u8, u8) = NEUTRAL_RGB;

@@ -9,8 +9,8 @@ use re_sdk::{EntityPath, EntityPathPart, RecordingStream, SerializedComponentCol
 use re_sdk_types::archetypes::{Scalars, SeriesLines};
 use re_sdk_types::components::Color;
 
-use super::RecordError;
-use crate::compare::{CompareRun, TIMELINE_CYCLES};
+use super::{CompareRun, TIMELINE_CYCLES};
+use crate::record::RecordError;
 
 const PALETTE: [(u8, u8, u8); 7] = [
     (0xE6, 0x9F, 0x00),
