@@ -661,6 +661,75 @@ pub fn fit(
     variant: Variant,
     options: &FitOptions,
 ) -> Result<FitResult, ModelError> {
+    let (full, total) = usable_samples(problem, options)?;
+    let engine = Engine::new(problem, variant, options, full, total);
+    // 1. Scan cam phase (and, for `both_clip`, the floor) on the decimated data.
+    let (starts, mut evaluations) = scan_starts(&engine, options)?;
+    // 2. Nelder-Mead from each start on all samples, then converge the best one.
+    let cost = ProfiledCost::new(&engine, &starts[0], options);
+    let (mut best, steps, active) = explore_starts(&cost, &starts, options);
+    if starts.len() > 1
+        || best
+            .as_ref()
+            .is_some_and(|b| b.3 != Some(TerminationReason::SolverConverged))
+    {
+        converge_best(&cost, &mut best, &steps, &active, options);
+    }
+    evaluations += cost.evaluations.get();
+    let Some((_, param, iterations, reason)) = best else {
+        return Err(ModelError::InsufficientData(
+            "no start could be evaluated".into(),
+        ));
+    };
+    // 3. The linear parameters at the optimum, the status, the polish and the intervals.
+    let (nl, _) = cost.decode(&param);
+    let status = match reason {
+        Some(TerminationReason::SolverConverged) => FitStatus::Converged,
+        Some(other) => FitStatus::NotConverged(other.text().to_string()),
+        None => FitStatus::NotConverged("solver stopped without a reason".into()),
+    };
+    let Some(lin) = engine.solve(&nl, Subset::All) else {
+        return Ok(not_converged(
+            variant,
+            "singular normal equations at the optimum",
+            problem,
+            total,
+            iterations,
+            evaluations,
+        ));
+    };
+    let status = optimum_status(variant, status, &lin);
+    let params = WaveParams {
+        q_strain: lin.q_strain,
+        q_slip: lin.q_slip,
+        eps_floor: nl.eps_floor,
+        cam_phase_rad: nl.cam_phase_rad.rem_euclid(TAU),
+        cam_frequency_hz: nl.cam_frequency_hz,
+    };
+    let (params, normal) = if status == FitStatus::Converged {
+        polish(&engine, params, lin.rss, options, 4)
+    } else {
+        (params, None)
+    };
+    Ok(judge(finish(
+        &engine,
+        params,
+        normal,
+        status,
+        iterations,
+        evaluations,
+        total,
+        options,
+    )))
+}
+
+/// Checks the problem and the options, and picks each marker's usable samples (finite x
+/// and time): at least ten more than unknowns, over at least one cam cycle. Returns the
+/// indices per marker and their total.
+fn usable_samples(
+    problem: &FitProblem<'_>,
+    options: &FitOptions,
+) -> Result<(Vec<Vec<usize>>, usize), ModelError> {
     problem.geometry.validate()?;
     options.validate()?;
     check(
@@ -701,39 +770,67 @@ pub fn fit(
             problem.cam_frequency_hz
         )));
     }
-    let decimate = |budget: usize| -> Vec<Vec<usize>> {
-        let stride = total.div_ceil(budget).max(1);
-        full.iter()
-            .map(|idx| idx.iter().copied().step_by(stride).collect())
-            .collect()
-    };
-    let scan = decimate(options.scan_samples);
-    let search = decimate(options.search_samples);
-    let base_wave = StrainWave::new(&problem.geometry, None);
-    let eps_range = base_wave.raw_range();
-    let blocks = CycleBlocks::new(problem.time_s, problem.cam_frequency_hz);
-    let engine = Engine {
-        problem,
-        variant,
-        lambda_per_rad: problem.geometry.wavelength_m() / TAU,
-        wavelength_m: problem.geometry.wavelength_m(),
-        full,
-        scan,
-        search,
-        base_wave,
-        eps_range,
-        blocks,
-    };
+    Ok((full, total))
+}
 
-    // 1. Scan cam phase (and floor) on the decimated data.
-    let floors: Vec<Option<f64>> = if variant.fits_floor() {
+impl<'a> Engine<'a> {
+    /// The engine of one fit: the samples (all, and decimated to the scan and search
+    /// budgets), the undeformed strain wave and its range, the cycle blocks of the intervals.
+    fn new(
+        problem: &'a FitProblem<'a>,
+        variant: Variant,
+        options: &FitOptions,
+        full: Vec<Vec<usize>>,
+        total: usize,
+    ) -> Self {
+        let decimate = |budget: usize| -> Vec<Vec<usize>> {
+            let stride = total.div_ceil(budget).max(1);
+            full.iter()
+                .map(|idx| idx.iter().copied().step_by(stride).collect())
+                .collect()
+        };
+        let scan = decimate(options.scan_samples);
+        let search = decimate(options.search_samples);
+        let base_wave = StrainWave::new(&problem.geometry, None);
+        let eps_range = base_wave.raw_range();
+        let blocks = CycleBlocks::new(problem.time_s, problem.cam_frequency_hz);
+        Engine {
+            problem,
+            variant,
+            lambda_per_rad: problem.geometry.wavelength_m() / TAU,
+            wavelength_m: problem.geometry.wavelength_m(),
+            full,
+            scan,
+            search,
+            base_wave,
+            eps_range,
+            blocks,
+        }
+    }
+}
+
+/// The clipping planes the scan tries: `floor_grid` values over the lower 80 % of the
+/// wave's strain range for a clipped fit (`both_clip`), no plane otherwise.
+fn floor_grid(variant: Variant, eps_range: (f64, f64), options: &FitOptions) -> Vec<Option<f64>> {
+    if variant.fits_floor() {
         let (lo, hi) = eps_range;
         (0..options.floor_grid)
             .map(|j| Some(lo + 0.8 * (hi - lo) * j as f64 / (options.floor_grid - 1) as f64))
             .collect()
     } else {
         vec![None]
-    };
+    }
+}
+
+/// The starts of the search: the grid of cam phases (times the clipping planes of
+/// [`floor_grid`]) solved on the scan samples, best first, at most `options.starts` that
+/// differ by more than 1.5 grid steps in phase or in their plane. Returns them with the
+/// evaluations spent.
+fn scan_starts(
+    engine: &Engine<'_>,
+    options: &FitOptions,
+) -> Result<(Vec<Nonlinear>, u64), ModelError> {
+    let floors = floor_grid(engine.variant, engine.eps_range, options);
     let mut evaluations = 0u64;
     let mut grid = Vec::new();
     for j in 0..options.phase_grid {
@@ -741,7 +838,7 @@ pub fn fit(
         for &eps_floor in &floors {
             let nl = Nonlinear {
                 cam_phase_rad: phase,
-                cam_frequency_hz: problem.cam_frequency_hz,
+                cam_frequency_hz: engine.problem.cam_frequency_hz,
                 eps_floor,
             };
             evaluations += 1;
@@ -765,36 +862,57 @@ pub fn fit(
             break;
         }
     }
-    let Some(first) = starts.first() else {
+    if starts.is_empty() {
         return Err(ModelError::InsufficientData(
             "the model basis is degenerate for every cam phase".into(),
         ));
-    };
+    }
+    Ok((starts, evaluations))
+}
 
-    // 2. Nelder-Mead from each start on all samples.
-    let scale = engine
-        .solve(first, Subset::Search)
-        .map_or(1.0, |l| l.rss.max(1e-30));
-    let t_ref_s = 0.5
-        * (problem.time_s.iter().copied().fold(f64::INFINITY, f64::min)
-            + problem
-                .time_s
-                .iter()
-                .copied()
-                .fold(f64::NEG_INFINITY, f64::max));
-    let cost = ProfiledCost {
-        engine: &engine,
-        t_ref_s,
-        base_frequency_hz: problem.cam_frequency_hz,
-        frequency_window: options.frequency_window,
-        refine_frequency: options.refine_frequency,
-        scale,
-        evaluations: std::cell::Cell::new(0),
-    };
-    let mut best: Option<(f64, Vec<f64>, u64, Option<TerminationReason>)> = None;
+impl<'e, 'a> ProfiledCost<'e, 'a> {
+    /// The profiled cost of the search: the linear parameters solved at every point, the
+    /// cost scaled by the first start's residual, the phase referred to mid-trial.
+    fn new(engine: &'e Engine<'a>, first: &Nonlinear, options: &FitOptions) -> Self {
+        let problem = engine.problem;
+        let scale = engine
+            .solve(first, Subset::Search)
+            .map_or(1.0, |l| l.rss.max(1e-30));
+        let t_ref_s = 0.5
+            * (problem.time_s.iter().copied().fold(f64::INFINITY, f64::min)
+                + problem
+                    .time_s
+                    .iter()
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max));
+        ProfiledCost {
+            engine,
+            t_ref_s,
+            base_frequency_hz: problem.cam_frequency_hz,
+            frequency_window: options.frequency_window,
+            refine_frequency: options.refine_frequency,
+            scale,
+            evaluations: std::cell::Cell::new(0),
+        }
+    }
+}
+
+/// Nelder-Mead from every start: each explores briefly (all of `max_iters` when there is
+/// one start), so a start stuck on a plateau cannot eat the iteration budget. Returns the
+/// best outcome with the simplex steps and active coordinates of the search.
+fn explore_starts(
+    cost: &ProfiledCost<'_, '_>,
+    starts: &[Nonlinear],
+    options: &FitOptions,
+) -> (Option<NelderMeadOutcome>, Vec<f64>, Vec<usize>) {
+    let problem = cost.engine.problem;
+    let eps_range = cost.engine.eps_range;
+    let phase_step = TAU / options.phase_grid as f64;
+    let t_ref_s = cost.t_ref_s;
+    let mut best: Option<NelderMeadOutcome> = None;
     let mut final_steps: Vec<f64> = Vec::new();
     let mut final_active: Vec<usize> = Vec::new();
-    for start in &starts {
+    for start in starts {
         let mut x0 = vec![start.cam_phase_rad + TAU * problem.cam_frequency_hz * t_ref_s];
         let mut steps = vec![phase_step * 0.5];
         if options.refine_frequency {
@@ -825,14 +943,12 @@ pub fn fit(
             .filter(|(_, s)| **s != 0.0)
             .map(|(d, _)| d)
             .collect();
-        // Every start explores briefly; only the best one is then run to convergence, so a
-        // start stuck on a plateau cannot eat the iteration budget.
         let explore_iters = if starts.len() > 1 {
             (options.max_iters / 16).max(10)
         } else {
             options.max_iters
         };
-        let outcome = run_nelder_mead(&cost, &simplex, &active, &x0, explore_iters);
+        let outcome = run_nelder_mead(cost, &simplex, &active, &x0, explore_iters);
         match outcome {
             Ok((value, param, iters, reason)) => {
                 if best.as_ref().is_none_or(|b| value < b.0) {
@@ -853,80 +969,65 @@ pub fn fit(
         final_steps = steps;
         final_active = active;
     }
-    // Converge from the best start. Nelder-Mead can stall on a collapsed simplex, so it is
-    // restarted with a fresh simplex around its best point; the fit has converged when a run
-    // meets the tolerance, or when a fresh simplex no longer lowers the cost (relative gain
-    // below 1e-10: a stationary point).
-    if starts.len() > 1
-        || best
-            .as_ref()
-            .is_some_and(|b| b.3 != Some(TerminationReason::SolverConverged))
-    {
-        let restarts = 4u64;
-        let mut spent = best.as_ref().map_or(0, |b| b.2);
-        // The restarts share what the exploration left of `max_iters`.
-        let budget = options.max_iters.saturating_sub(spent) / restarts;
-        for round in 0..if budget >= 5 { restarts } else { 0 } {
-            let Some((value, param, _, _)) = best.clone() else {
-                break;
-            };
-            if !value.is_finite() {
-                break;
-            }
-            let shrink = 0.25f64.powi(round as i32 + 1);
-            let mut simplex = vec![param.clone()];
-            for &d in &final_active {
-                let mut v = param.clone();
-                v[d] += shrink.max(1e-3) * final_steps[d];
-                simplex.push(v);
-            }
-            let Ok((v2, p2, it2, r2)) =
-                run_nelder_mead(&cost, &simplex, &final_active, &param, budget)
-            else {
-                break;
-            };
-            spent += it2;
-            let gain = (value - v2) / value.abs().max(f64::MIN_POSITIVE);
-            let converged =
-                r2 == Some(TerminationReason::SolverConverged) || (round > 0 && gain.abs() < 1e-10);
-            let reason = if converged {
-                Some(TerminationReason::SolverConverged)
-            } else {
-                r2
-            };
-            best = if v2 <= value {
-                Some((v2, p2, spent, reason))
-            } else {
-                Some((value, param, spent, reason))
-            };
-            if converged {
-                break;
-            }
+    (best, final_steps, final_active)
+}
+
+/// Converges from the best start. Nelder-Mead can stall on a collapsed simplex, so it is
+/// restarted with a fresh simplex around its best point; the fit has converged when a run
+/// meets the tolerance, or when a fresh simplex no longer lowers the cost (relative gain
+/// below 1e-10: a stationary point). The restarts share what the exploration left of
+/// `max_iters`.
+fn converge_best(
+    cost: &ProfiledCost<'_, '_>,
+    best: &mut Option<NelderMeadOutcome>,
+    steps: &[f64],
+    active: &[usize],
+    options: &FitOptions,
+) {
+    let restarts = 4u64;
+    let mut spent = best.as_ref().map_or(0, |b| b.2);
+    let budget = options.max_iters.saturating_sub(spent) / restarts;
+    for round in 0..if budget >= 5 { restarts } else { 0 } {
+        let Some((value, param, _, _)) = best.clone() else {
+            break;
+        };
+        if !value.is_finite() {
+            break;
+        }
+        let shrink = 0.25f64.powi(round as i32 + 1);
+        let mut simplex = vec![param.clone()];
+        for &d in active {
+            let mut v = param.clone();
+            v[d] += shrink.max(1e-3) * steps[d];
+            simplex.push(v);
+        }
+        let Ok((v2, p2, it2, r2)) = run_nelder_mead(cost, &simplex, active, &param, budget) else {
+            break;
+        };
+        spent += it2;
+        let gain = (value - v2) / value.abs().max(f64::MIN_POSITIVE);
+        let converged =
+            r2 == Some(TerminationReason::SolverConverged) || (round > 0 && gain.abs() < 1e-10);
+        let reason = if converged {
+            Some(TerminationReason::SolverConverged)
+        } else {
+            r2
+        };
+        *best = if v2 <= value {
+            Some((v2, p2, spent, reason))
+        } else {
+            Some((value, param, spent, reason))
+        };
+        if converged {
+            break;
         }
     }
-    evaluations += cost.evaluations.get();
-    let Some((_, param, iterations, reason)) = best else {
-        return Err(ModelError::InsufficientData(
-            "no start could be evaluated".into(),
-        ));
-    };
-    let (nl, _) = cost.decode(&param);
-    let status = match reason {
-        Some(TerminationReason::SolverConverged) => FitStatus::Converged,
-        Some(other) => FitStatus::NotConverged(other.text().to_string()),
-        None => FitStatus::NotConverged("solver stopped without a reason".into()),
-    };
-    let Some(lin) = engine.solve(&nl, Subset::All) else {
-        return Ok(not_converged(
-            variant,
-            "singular normal equations at the optimum",
-            problem,
-            total,
-            iterations,
-            evaluations,
-        ));
-    };
-    let status = if variant.fits_strain() && lin.q_strain <= 0.0 {
+}
+
+/// The status at the optimum: a strain fit whose `Q_strain` ended on its bound 0, or
+/// non-finite linear parameters, have not converged.
+fn optimum_status(variant: Variant, status: FitStatus, lin: &Linear) -> FitStatus {
+    if variant.fits_strain() && lin.q_strain <= 0.0 {
         FitStatus::NotConverged(
             "Q_strain ended on its bound 0: no cam phase makes the markers follow the strain wave"
                 .into(),
@@ -937,29 +1038,7 @@ pub fn fit(
         FitStatus::NotConverged("non-finite parameters".into())
     } else {
         status
-    };
-    let params = WaveParams {
-        q_strain: lin.q_strain,
-        q_slip: lin.q_slip,
-        eps_floor: nl.eps_floor,
-        cam_phase_rad: nl.cam_phase_rad.rem_euclid(TAU),
-        cam_frequency_hz: nl.cam_frequency_hz,
-    };
-    let (params, normal) = if status == FitStatus::Converged {
-        polish(&engine, params, lin.rss, options, 4)
-    } else {
-        (params, None)
-    };
-    Ok(judge(finish(
-        &engine,
-        params,
-        normal,
-        status,
-        iterations,
-        evaluations,
-        total,
-        options,
-    )))
+    }
 }
 
 type NelderMeadOutcome = (f64, Vec<f64>, u64, Option<TerminationReason>);
