@@ -108,21 +108,137 @@ struct Columns {
     likelihood: Option<usize>,
 }
 
-/// Reads a DeepLabCut CSV already decoded to `text` (see [`crate::encoding`]).
+/// Reads a DeepLabCut CSV already decoded to `text` (see [`crate::encoding`]): the level
+/// rows ([`level_rows`]), the body parts' columns ([`body_part_columns`]), the data rows
+/// ([`data_rows`]), then the export.
 pub fn read_deeplabcut(
     text: &str,
     path: &Path,
     encoding: crate::TextEncoding,
     bom: bool,
 ) -> Result<WinAnalyzeExport, IngestError> {
-    let layout = |line: usize, message: String| IngestError::TrackerLayout {
+    let (rows, data_start, data_line) = header_records(text, path)?;
+    let levels = level_rows(&rows, path)?;
+    let LevelRows {
+        scorer_row,
+        coords_row,
+        index_columns,
+        ..
+    } = levels;
+    let (parts, ignored) = body_part_columns(&levels, path)?;
+    let body = text.get(data_start.min(text.len())..).unwrap_or("");
+    let DataRows {
+        mut frames,
+        mut row_lines,
+        mut values,
+        short_rows,
+        labelled,
+    } = data_rows(body, data_line, &levels, &parts, path)?;
+    if labelled {
+        sort_by_frame(&mut frames, &mut row_lines, &mut values, path)?;
+    }
+    let mut warnings = Vec::new();
+    if let Some(first) = short_rows.first() {
+        warnings.push(format!(
+            "{} row(s) shorter than the header (first at line {first}): their missing \
+             trailing cells are gaps, as pandas reads them",
+            short_rows.len()
+        ));
+    }
+    if !ignored.is_empty() {
+        warnings.push(format!(
+            "DeepLabCut coords other than x, y, likelihood were ignored: {}",
+            ignored.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    let individuals: Vec<String> =
+        parts
+            .iter()
+            .filter_map(|p| p.individual.clone())
+            .fold(Vec::new(), |mut acc, i| {
+                if !acc.contains(&i) {
+                    acc.push(i);
+                }
+                acc
+            });
+    let points = parts
+        .iter()
+        .map(|p| PointTrack {
+            name: p.bodypart.clone(),
+            unit: Some(Unit::Px),
+            x: p.x.map(|c| values[c].clone()).unwrap_or_default(),
+            y: p.y.map(|c| values[c].clone()).unwrap_or_default(),
+            confidence: p.likelihood.map(|c| values[c].clone()),
+            individual: p.individual.clone(),
+            camera: None,
+        })
+        .collect();
+    let scorer = scorer_row
+        .fields
+        .get(index_columns)
+        .cloned()
+        .unwrap_or_default();
+    let mut pairs = vec![
+        (
+            "Format".to_owned(),
+            if labelled {
+                "DeepLabCut labelled data (x, y)".to_owned()
+            } else {
+                "DeepLabCut pose estimates (x, y, likelihood)".to_owned()
+            },
+        ),
+        ("Scorer".to_owned(), scorer),
+    ];
+    if !individuals.is_empty() {
+        pairs.push(("Individuals".to_owned(), individuals.join(", ")));
+    }
+    Ok(WinAnalyzeExport {
+        dialect: pixel_dialect(
+            text,
+            encoding,
+            bom,
+            coords_row.line,
+            coords_row.fields.clone(),
+            pairs,
+            TextFormat::DeepLabCut,
+        ),
+        time: None,
+        frame: Some(frames),
+        points,
+        extras: Vec::new(),
+        row_lines,
+        warnings,
+    })
+}
+
+/// A layout error of a DeepLabCut CSV at `line`.
+fn layout(path: &Path, line: usize, message: String) -> IngestError {
+    IngestError::TrackerLayout {
         path: path.to_path_buf(),
         line,
         format: "DeepLabCut CSV",
         message,
-    };
-    let (rows, data_start, data_line) = header_records(text, path)?;
-    // The level rows: scorer, [individuals], bodyparts, coords.
+    }
+}
+
+/// The level rows of the header (scorer, optional individuals, bodyparts, coords), all of
+/// one width, and the index columns before the coordinates.
+#[derive(Clone, Copy)]
+struct LevelRows<'r> {
+    scorer_row: &'r Record,
+    individuals_row: Option<&'r Record>,
+    bodyparts_row: &'r Record,
+    coords_row: &'r Record,
+    /// Index columns: one (frame or image path) or three (folder, trial, image).
+    index_columns: usize,
+    /// Fields of every row.
+    width: usize,
+}
+
+/// Finds and checks the level rows: each where DeepLabCut writes it, all as wide as the
+/// `coords` row, and at least one coordinate column after the index.
+fn level_rows<'r>(rows: &'r [Record], path: &Path) -> Result<LevelRows<'r>, IngestError> {
+    let layout = |line: usize, message: String| layout(path, line, message);
     let level = |k: usize| {
         rows.get(k)
             .and_then(|r| r.fields.first())
@@ -194,7 +310,32 @@ pub fn read_deeplabcut(
         ));
     }
 
-    // Body parts in order of first appearance.
+    Ok(LevelRows {
+        scorer_row,
+        individuals_row,
+        bodyparts_row,
+        coords_row,
+        index_columns,
+        width,
+    })
+}
+
+/// The columns of each body part (of each individual) in order of first appearance: one
+/// x, one y, an optional likelihood; other coords (EKS ensemble columns) are returned to be
+/// named in a warning.
+fn body_part_columns(
+    levels: &LevelRows<'_>,
+    path: &Path,
+) -> Result<(Vec<Columns>, BTreeSet<String>), IngestError> {
+    let layout = |line: usize, message: String| layout(path, line, message);
+    let LevelRows {
+        individuals_row,
+        bodyparts_row,
+        coords_row,
+        index_columns,
+        width,
+        ..
+    } = *levels;
     let mut parts: Vec<Columns> = Vec::new();
     let mut ignored: BTreeSet<String> = BTreeSet::new();
     for c in index_columns..width {
@@ -262,10 +403,39 @@ pub fn read_deeplabcut(
         }
     }
 
-    // Data rows: only the columns that are read are parsed (EKS files carry six more).
-    let body = text.get(data_start.min(text.len())..).unwrap_or("");
+    Ok((parts, ignored))
+}
+
+/// The data rows read into columns.
+struct DataRows {
+    frames: Vec<u32>,
+    row_lines: Vec<usize>,
+    /// Per field of the row; empty for fields not read.
+    values: Vec<Vec<Option<f64>>>,
+    /// Lines of rows shorter than the header.
+    short_rows: Vec<usize>,
+    /// Labelled data (no likelihood column): rows may come in any order.
+    labelled: bool,
+}
+
+/// Reads the data rows: the frame from the index, then only the columns that are read
+/// (EKS files carry six more per body part).
+fn data_rows(
+    body: &str,
+    data_line: usize,
+    levels: &LevelRows<'_>,
+    parts: &[Columns],
+    path: &Path,
+) -> Result<DataRows, IngestError> {
+    let LevelRows {
+        bodyparts_row,
+        coords_row,
+        index_columns,
+        width,
+        ..
+    } = *levels;
     let mut used = vec![false; width];
-    for p in &parts {
+    for p in parts {
         for c in [p.x, p.y, p.likelihood].into_iter().flatten() {
             used[c] = true;
         }
@@ -359,80 +529,12 @@ pub fn read_deeplabcut(
         }
     }
 
-    if labelled {
-        sort_by_frame(&mut frames, &mut row_lines, &mut values, path)?;
-    }
-    let mut warnings = Vec::new();
-    if let Some(first) = short_rows.first() {
-        warnings.push(format!(
-            "{} row(s) shorter than the header (first at line {first}): their missing \
-             trailing cells are gaps, as pandas reads them",
-            short_rows.len()
-        ));
-    }
-    if !ignored.is_empty() {
-        warnings.push(format!(
-            "DeepLabCut coords other than x, y, likelihood were ignored: {}",
-            ignored.into_iter().collect::<Vec<_>>().join(", ")
-        ));
-    }
-    let individuals: Vec<String> =
-        parts
-            .iter()
-            .filter_map(|p| p.individual.clone())
-            .fold(Vec::new(), |mut acc, i| {
-                if !acc.contains(&i) {
-                    acc.push(i);
-                }
-                acc
-            });
-    let points = parts
-        .iter()
-        .map(|p| PointTrack {
-            name: p.bodypart.clone(),
-            unit: Some(Unit::Px),
-            x: p.x.map(|c| values[c].clone()).unwrap_or_default(),
-            y: p.y.map(|c| values[c].clone()).unwrap_or_default(),
-            confidence: p.likelihood.map(|c| values[c].clone()),
-            individual: p.individual.clone(),
-            camera: None,
-        })
-        .collect();
-    let scorer = scorer_row
-        .fields
-        .get(index_columns)
-        .cloned()
-        .unwrap_or_default();
-    let mut pairs = vec![
-        (
-            "Format".to_owned(),
-            if labelled {
-                "DeepLabCut labelled data (x, y)".to_owned()
-            } else {
-                "DeepLabCut pose estimates (x, y, likelihood)".to_owned()
-            },
-        ),
-        ("Scorer".to_owned(), scorer),
-    ];
-    if !individuals.is_empty() {
-        pairs.push(("Individuals".to_owned(), individuals.join(", ")));
-    }
-    Ok(WinAnalyzeExport {
-        dialect: pixel_dialect(
-            text,
-            encoding,
-            bom,
-            coords_row.line,
-            coords_row.fields.clone(),
-            pairs,
-            TextFormat::DeepLabCut,
-        ),
-        time: None,
-        frame: Some(frames),
-        points,
-        extras: Vec::new(),
+    Ok(DataRows {
+        frames,
         row_lines,
-        warnings,
+        values,
+        short_rows,
+        labelled,
     })
 }
 

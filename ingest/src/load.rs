@@ -237,7 +237,11 @@ pub fn load_mcap(
 
 /// The calibration and selection steps of [`load_trial`] on an export already in memory;
 /// `source` names the export in errors and becomes the trial id fallback, `meta_source`
-/// names the sidecar.
+/// names the sidecar. The steps, in order: the camera and the individual, the markers
+/// ([`select_markers`], [`require_markers`]), each point's scale ([`point_scales`]), the
+/// calibrated columns with the confidence cut-off ([`calibrate_columns`]), the glitch
+/// screen, the axis sign ([`travel_sign`]), the head-to-tail order ([`head_to_tail`],
+/// [`assign_actuators`]), the frames and times ([`frame_numbers`], [`frame_times`]).
 pub fn trial_from_export(
     raw: &WinAnalyzeExport,
     source: &Path,
@@ -245,59 +249,144 @@ pub fn trial_from_export(
     meta_source: Option<PathBuf>,
 ) -> Result<LoadedTrial, IngestError> {
     let mut warnings = raw.warnings.clone();
-    let path = || source.to_path_buf();
     let n = raw.n_rows();
     if n == 0 {
         return Err(IngestError::NoDataRows {
-            path: path(),
+            path: source.to_path_buf(),
             header_line: raw.dialect.header_line,
         });
     }
+    let sidecar = meta_source.as_deref();
 
     // Several cameras (DLTdv8): one view is the trial. Several animals (DeepLabCut
     // `individuals`, SLEAP tracks): one is the robot.
-    let viewed = choose_camera(raw, &meta, source, meta_source.as_deref(), &mut warnings)?;
-    let candidates =
-        choose_individual(viewed, &meta, source, meta_source.as_deref(), &mut warnings)?;
-
-    // Marker selection.
-    let selected: Vec<&PointTrack> = match &meta.markers {
-        Some(list) => {
-            let mut chosen = Vec::with_capacity(list.len());
-            for name in list {
-                let point = candidates
-                    .iter()
-                    .copied()
-                    .find(|p| &p.name == name)
-                    .ok_or_else(|| IngestError::UnknownMarker {
-                        path: path(),
-                        sidecar: meta_source
-                            .clone()
-                            .unwrap_or_else(|| PathBuf::from("trial metadata")),
-                        marker: name.clone(),
-                        present: join_names(candidates.iter().map(|p| p.name.as_str())),
-                    })?;
-                chosen.push(point);
-            }
-            let dropped: Vec<&str> = candidates
-                .iter()
-                .filter(|p| !list.contains(&p.name))
-                .map(|p| p.name.as_str())
-                .collect();
-            if !dropped.is_empty() {
-                warnings.push(format!(
-                    "points not in the sidecar's `markers` list were dropped: {}",
-                    join_names(dropped.iter().copied())
-                ));
-            }
-            chosen
-        }
-        None => candidates,
-    };
+    let viewed = choose_camera(raw, &meta, source, sidecar, &mut warnings)?;
+    let candidates = choose_individual(viewed, &meta, source, sidecar, &mut warnings)?;
+    let selected = select_markers(candidates, &meta, source, sidecar, &mut warnings)?;
     // Column order of every selected point, untracked ones included: without a `markers`
     // list it is the only record of where an untracked marker sat on the body.
     let column_order: Vec<String> = selected.iter().map(|p| p.name.clone()).collect();
     let (selected, untracked) = drop_untracked(selected, &mut meta);
+    require_markers(&selected, &untracked, source, &mut warnings)?;
+    let scales = point_scales(&selected, &meta, source, sidecar, &mut warnings)?;
+    let mut columns = calibrate_columns(&selected, &scales, raw, &meta, n, &mut warnings);
+    // Before the axis sign and the head-to-tail order: both use single samples (first,
+    // last, mean) that one garbage number would decide.
+    let names: Vec<String> = selected.iter().map(|p| p.name.clone()).collect();
+    let screening = screen_columns(
+        &names,
+        &mut columns.x_m,
+        &mut columns.y_m,
+        &ScreenOptions::default(),
+    );
+    if travel_sign(meta.calibration.x_sign, &columns.x_m, &mut warnings) < 0.0 {
+        for xs in &mut columns.x_m {
+            for v in xs.iter_mut().flatten() {
+                *v = -*v;
+            }
+        }
+    }
+    let order = head_to_tail(&selected, &columns.x_m, &meta, &mut warnings);
+    let markers: Vec<String> = order
+        .iter()
+        .filter_map(|&i| selected.get(i).map(|p| p.name.clone()))
+        .collect();
+    if meta.markers.is_none() && !untracked.is_empty() {
+        assign_actuators(
+            &mut meta,
+            &markers,
+            &column_order,
+            &untracked,
+            &mut warnings,
+        );
+    }
+    let (x_sorted, y_sorted, confidence_sorted) = columns.reordered(&order);
+    let pixels = pixel_columns(&selected, &order, &x_sorted, &y_sorted);
+    let frame = frame_numbers(raw, n);
+    let time_s = frame_times(raw, &meta, &frame, source, &meta_source, &mut warnings)?;
+    if let Some(warning) = screening.warning(|row| time_s.get(row).copied()) {
+        warnings.push(warning);
+    }
+    let trial = meta.trial_id.clone().unwrap_or_else(|| {
+        source
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "trial".to_owned())
+    });
+    Ok(LoadedTrial {
+        meta,
+        meta_source,
+        tracks: Tracks {
+            trial,
+            markers,
+            frame,
+            time_s,
+            x_m: x_sorted,
+            y_m: y_sorted,
+            confidence: columns.has_confidence.then_some(confidence_sorted),
+            pixels,
+        },
+        format: SourceFormat::WinAnalyze(raw.dialect.clone()),
+        salvaged: None,
+        low_confidence: columns.low_confidence,
+        untracked_markers: untracked,
+        screening,
+        warnings,
+        source: source.to_path_buf(),
+        video: None,
+    })
+}
+
+/// The points of the sidecar's `markers` list in its order (an unknown name is an error
+/// listing the points present; the others are dropped with a warning), else every
+/// candidate.
+fn select_markers<'a>(
+    candidates: Vec<&'a PointTrack>,
+    meta: &TrialMeta,
+    source: &Path,
+    sidecar: Option<&Path>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<&'a PointTrack>, IngestError> {
+    let Some(list) = &meta.markers else {
+        return Ok(candidates);
+    };
+    let mut chosen = Vec::with_capacity(list.len());
+    for name in list {
+        let point = candidates
+            .iter()
+            .copied()
+            .find(|p| &p.name == name)
+            .ok_or_else(|| IngestError::UnknownMarker {
+                path: source.to_path_buf(),
+                sidecar: sidecar
+                    .map(Path::to_path_buf)
+                    .unwrap_or_else(|| PathBuf::from("trial metadata")),
+                marker: name.clone(),
+                present: join_names(candidates.iter().map(|p| p.name.as_str())),
+            })?;
+        chosen.push(point);
+    }
+    let dropped: Vec<&str> = candidates
+        .iter()
+        .filter(|p| !list.contains(&p.name))
+        .map(|p| p.name.as_str())
+        .collect();
+    if !dropped.is_empty() {
+        warnings.push(format!(
+            "points not in the sidecar's `markers` list were dropped: {}",
+            join_names(dropped.iter().copied())
+        ));
+    }
+    Ok(chosen)
+}
+
+/// At least 3 tracked markers (two segments); the never-tracked ones are named.
+fn require_markers(
+    selected: &[&PointTrack],
+    untracked: &[String],
+    source: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<(), IngestError> {
     if selected.len() < 3 {
         let mut names = join_names(selected.iter().map(|p| p.name.as_str()));
         if !untracked.is_empty() {
@@ -307,7 +396,7 @@ pub fn trial_from_export(
             ));
         }
         return Err(IngestError::TooFewMarkers {
-            path: path(),
+            path: source.to_path_buf(),
             found: selected.len(),
             names,
         });
@@ -319,8 +408,20 @@ pub fn trial_from_export(
             join_names(untracked.iter().map(String::as_str))
         ));
     }
+    Ok(())
+}
 
-    // Scale per point.
+/// Metres per file unit of each point: the calibration's scale when every point has the
+/// same unit (or none), else each unit's own factor (the scale then applies to pixel and
+/// unit-less points only, with a warning). Pixels or unit-less points without a scale are
+/// an error that shows both ways to give one.
+fn point_scales(
+    selected: &[&PointTrack],
+    meta: &TrialMeta,
+    source: &Path,
+    sidecar: Option<&Path>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<f64>, IngestError> {
     let cal = &meta.calibration;
     let pixels: Vec<&str> = selected
         .iter()
@@ -329,8 +430,8 @@ pub fn trial_from_export(
         .collect();
     if !pixels.is_empty() {
         return Err(IngestError::PixelsWithoutCalibration {
-            path: path(),
-            sidecar: meta_source.clone(),
+            path: source.to_path_buf(),
+            sidecar: sidecar.map(Path::to_path_buf),
             points: join_names(pixels.iter().copied()),
         });
     }
@@ -341,8 +442,8 @@ pub fn trial_from_export(
         .collect();
     if let Some(first) = unitless.first() {
         return Err(IngestError::MissingUnit {
-            path: path(),
-            sidecar: meta_source.clone(),
+            path: source.to_path_buf(),
+            sidecar: sidecar.map(Path::to_path_buf),
             example: (*first).to_owned(),
             points: join_names(unitless.iter().copied()),
         });
@@ -362,26 +463,76 @@ pub fn trial_from_export(
                  applies only to pixel and unit-less points; mm/cm/m points use their own factor"
         ));
     }
-    let scale_of = |p: &PointTrack| -> f64 {
-        let own = p.unit.and_then(Unit::metres_per_unit);
-        match (own, cal.scale()) {
-            (Some(own), Some(given)) => {
-                if uniform {
-                    given
-                } else {
-                    own
+    Ok(selected
+        .iter()
+        .map(|p| {
+            let own = p.unit.and_then(Unit::metres_per_unit);
+            match (own, cal.scale()) {
+                (Some(own), Some(given)) => {
+                    if uniform {
+                        given
+                    } else {
+                        own
+                    }
                 }
+                (Some(own), None) => own,
+                (None, Some(given)) => given,
+                // Excluded above (pixel/unit-less without calibration is an error).
+                (None, None) => f64::NAN,
             }
-            (Some(own), None) => own,
-            (None, Some(given)) => given,
-            // Excluded above (pixel/unit-less without calibration is an error).
-            (None, None) => f64::NAN,
-        }
-    };
+        })
+        .collect())
+}
 
-    // Calibrate with x_sign = +1 first; the sign is applied after detection. Image formats
-    // (y down) are flipped so that the canonical y points up. Samples whose confidence is
-    // below the cut-off become gaps here, before screening and derive see them.
+/// The calibrated columns of the selected points, in their file order.
+struct Calibrated {
+    x_m: Vec<Vec<Option<f64>>>,
+    y_m: Vec<Vec<Option<f64>>>,
+    /// Scores as read, per point; empty unless the format has scores.
+    confidence: Vec<Vec<Option<f64>>>,
+    has_confidence: bool,
+    /// Samples the cut-off turned into gaps, per point that lost any.
+    low_confidence: Vec<(String, usize)>,
+}
+
+impl Calibrated {
+    /// The columns in `order` (head first).
+    #[allow(clippy::type_complexity)]
+    fn reordered(
+        &mut self,
+        order: &[usize],
+    ) -> (
+        Vec<Vec<Option<f64>>>,
+        Vec<Vec<Option<f64>>>,
+        Vec<Vec<Option<f64>>>,
+    ) {
+        let mut x_sorted = Vec::with_capacity(order.len());
+        let mut y_sorted = Vec::with_capacity(order.len());
+        let mut confidence_sorted = Vec::with_capacity(self.confidence.len());
+        for &i in order {
+            x_sorted.push(self.x_m.get_mut(i).map(std::mem::take).unwrap_or_default());
+            y_sorted.push(self.y_m.get_mut(i).map(std::mem::take).unwrap_or_default());
+            if let Some(c) = self.confidence.get_mut(i) {
+                confidence_sorted.push(std::mem::take(c));
+            }
+        }
+        (x_sorted, y_sorted, confidence_sorted)
+    }
+}
+
+/// Calibrates every point with x_sign = +1 (the sign is applied after detection): origin,
+/// scale, and y flipped for image formats (y down) so that the canonical y points up.
+/// Samples whose confidence is below the cut-off become gaps here, before screening and
+/// derive see them (counted per point, with a warning).
+fn calibrate_columns(
+    selected: &[&PointTrack],
+    scales: &[f64],
+    raw: &WinAnalyzeExport,
+    meta: &TrialMeta,
+    n: usize,
+    warnings: &mut Vec<String>,
+) -> Calibrated {
+    let cal = &meta.calibration;
     let y_sign = if raw.dialect.format.y_down() {
         -cal.y_sign
     } else {
@@ -395,8 +546,7 @@ pub fn trial_from_export(
     let mut y_m: Vec<Vec<Option<f64>>> = Vec::with_capacity(selected.len());
     let mut confidence: Vec<Vec<Option<f64>>> = Vec::with_capacity(selected.len());
     let mut low_confidence: Vec<(String, usize)> = Vec::new();
-    for p in &selected {
-        let scale = scale_of(p);
+    for (p, &scale) in selected.iter().zip(scales) {
         let score = |f: usize| {
             p.confidence
                 .as_ref()
@@ -438,11 +588,19 @@ pub fn trial_from_export(
                 .join(", ")
         ));
     }
-    // Before the axis sign and the head-to-tail order: both use single samples (first,
-    // last, mean) that one garbage number would decide.
-    let names: Vec<String> = selected.iter().map(|p| p.name.clone()).collect();
-    let screening = screen_columns(&names, &mut x_m, &mut y_m, &ScreenOptions::default());
-    let x_sign = match cal.x_sign {
+    Calibrated {
+        x_m,
+        y_m,
+        confidence,
+        has_confidence,
+        low_confidence,
+    }
+}
+
+/// The sign that makes +x the direction of travel: the sidecar's `x_sign`, or for `auto`
+/// the sign of the markers' median net displacement (a flip is a warning).
+fn travel_sign(x_sign: AxisSign, x_m: &[Vec<Option<f64>>], warnings: &mut Vec<String>) -> f64 {
+    match x_sign {
         AxisSign::Plus => 1.0,
         AxisSign::Minus => -1.0,
         AxisSign::Auto => {
@@ -466,83 +624,83 @@ pub fn trial_from_export(
                 _ => 1.0,
             }
         }
-    };
-    if x_sign < 0.0 {
-        for xs in &mut x_m {
-            for v in xs.iter_mut().flatten() {
-                *v = -*v;
-            }
-        }
     }
+}
 
-    // Marker order: sidecar list, else mean x descending (head = largest x).
+/// The markers' head-to-tail order (indices into `selected`): the sidecar's list as given,
+/// else mean x descending (head = largest x), markers without any x at the tail.
+fn head_to_tail(
+    selected: &[&PointTrack],
+    x_m: &[Vec<Option<f64>>],
+    meta: &TrialMeta,
+    warnings: &mut Vec<String>,
+) -> Vec<usize> {
     let mut order: Vec<usize> = (0..selected.len()).collect();
-    if meta.markers.is_none() {
-        let means: Vec<Option<f64>> = x_m
-            .iter()
-            .map(|xs| mean(xs.iter().flatten().copied()))
-            .collect();
-        // Ties (no x value at all, or the same mean) go by name: the source order is not a
-        // property of the trial (MCAP lists markers in order of first appearance), and the
-        // same data must load to the same table whatever file it came from.
-        let name = |i: usize| selected.get(i).map(|p| p.name.as_str());
-        order.sort_by(|&a, &b| {
-            let ma = means.get(a).copied().flatten();
-            let mb = means.get(b).copied().flatten();
-            match (ma, mb) {
-                (Some(ma), Some(mb)) => mb.total_cmp(&ma),
-                (Some(_), None) => std::cmp::Ordering::Less,
-                (None, Some(_)) => std::cmp::Ordering::Greater,
-                (None, None) => std::cmp::Ordering::Equal,
-            }
-            .then_with(|| name(a).cmp(&name(b)))
-        });
-        let empty: Vec<&str> = order
-            .iter()
-            .filter(|&&i| means.get(i).copied().flatten().is_none())
-            .filter_map(|&i| selected.get(i).map(|p| p.name.as_str()))
-            .collect();
-        if !empty.is_empty() {
-            warnings.push(format!(
-                "markers without any x value were placed at the tail: {}",
-                join_names(empty.iter().copied())
-            ));
-        }
+    if meta.markers.is_some() {
+        return order;
     }
-    let markers: Vec<String> = order
+    let means: Vec<Option<f64>> = x_m
         .iter()
-        .filter_map(|&i| selected.get(i).map(|p| p.name.clone()))
+        .map(|xs| mean(xs.iter().flatten().copied()))
         .collect();
-    if meta.markers.is_none() && !untracked.is_empty() {
-        match body_slots(&markers, &column_order) {
-            Some(slots) => {
-                meta.marker_actuators = Some(match &meta.marker_actuators {
-                    Some(list) => slots.iter().filter_map(|&s| list.get(s).copied()).collect(),
-                    None => slots,
-                });
-            }
-            None => warnings.push(format!(
-                "the markers' head-to-tail order does not follow the export's column order, \
-                 so the actuators of the markers after the untracked {} are not known; list \
-                 `markers` (and `marker_actuators`) in the sidecar",
-                join_names(untracked.iter().map(String::as_str))
-            )),
+    // Ties (no x value at all, or the same mean) go by name: the source order is not a
+    // property of the trial (MCAP lists markers in order of first appearance), and the
+    // same data must load to the same table whatever file it came from.
+    let name = |i: usize| selected.get(i).map(|p| p.name.as_str());
+    order.sort_by(|&a, &b| {
+        let ma = means.get(a).copied().flatten();
+        let mb = means.get(b).copied().flatten();
+        match (ma, mb) {
+            (Some(ma), Some(mb)) => mb.total_cmp(&ma),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => std::cmp::Ordering::Equal,
         }
+        .then_with(|| name(a).cmp(&name(b)))
+    });
+    let empty: Vec<&str> = order
+        .iter()
+        .filter(|&&i| means.get(i).copied().flatten().is_none())
+        .filter_map(|&i| selected.get(i).map(|p| p.name.as_str()))
+        .collect();
+    if !empty.is_empty() {
+        warnings.push(format!(
+            "markers without any x value were placed at the tail: {}",
+            join_names(empty.iter().copied())
+        ));
     }
-    let mut x_sorted = Vec::with_capacity(order.len());
-    let mut y_sorted = Vec::with_capacity(order.len());
-    let mut confidence_sorted = Vec::with_capacity(confidence.len());
-    for &i in &order {
-        x_sorted.push(x_m.get_mut(i).map(std::mem::take).unwrap_or_default());
-        y_sorted.push(y_m.get_mut(i).map(std::mem::take).unwrap_or_default());
-        if let Some(c) = confidence.get_mut(i) {
-            confidence_sorted.push(std::mem::take(c));
-        }
-    }
-    let pixels = pixel_columns(&selected, &order, &x_sorted, &y_sorted);
+    order
+}
 
-    // Frames and time.
-    let frame: Vec<u32> = match &raw.frame {
+/// With untracked markers dropped and no `markers` list, the actuator under each remaining
+/// marker from its place in the export's column order (a warning when the order does not
+/// follow the columns).
+fn assign_actuators(
+    meta: &mut TrialMeta,
+    markers: &[String],
+    column_order: &[String],
+    untracked: &[String],
+    warnings: &mut Vec<String>,
+) {
+    match body_slots(markers, column_order) {
+        Some(slots) => {
+            meta.marker_actuators = Some(match &meta.marker_actuators {
+                Some(list) => slots.iter().filter_map(|&s| list.get(s).copied()).collect(),
+                None => slots,
+            });
+        }
+        None => warnings.push(format!(
+            "the markers' head-to-tail order does not follow the export's column order, \
+             so the actuators of the markers after the untracked {} are not known; list \
+             `markers` (and `marker_actuators`) in the sidecar",
+            join_names(untracked.iter().map(String::as_str))
+        )),
+    }
+}
+
+/// The frame number of each row: the export's frame column, else the 0-based row.
+fn frame_numbers(raw: &WinAnalyzeExport, n: usize) -> Vec<u32> {
+    match &raw.frame {
         Some(frames) => (0..n)
             .map(|i| {
                 frames
@@ -554,7 +712,21 @@ pub fn trial_from_export(
         None => (0..n)
             .map(|i| u32::try_from(i).unwrap_or(u32::MAX))
             .collect(),
-    };
+    }
+}
+
+/// Frame times from 0 s: the export's time column (a warning when its step disagrees with
+/// the frame rate), else frames over the sidecar's or the file's frame rate (an error when
+/// there is none); strictly increasing, or an error naming both lines.
+fn frame_times(
+    raw: &WinAnalyzeExport,
+    meta: &TrialMeta,
+    frame: &[u32],
+    source: &Path,
+    meta_source: &Option<PathBuf>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<f64>, IngestError> {
+    let n = frame.len();
     let file_rate = raw.dialect.metadata.frame_rate_hz();
     let rate = meta.frame_rate_hz.or(file_rate);
     if let (Some(given), Some(file)) = (meta.frame_rate_hz, file_rate)
@@ -597,9 +769,9 @@ pub fn trial_from_export(
         None => {
             let Some(rate) = rate else {
                 return Err(IngestError::MissingTime {
-                    path: path(),
+                    path: source.to_path_buf(),
                     header_line: raw.dialect.header_line,
-                    sidecar: meta_source,
+                    sidecar: meta_source.clone(),
                 });
             };
             let f0 = frame.first().copied().unwrap_or(0);
@@ -615,7 +787,7 @@ pub fn trial_from_export(
         {
             let line = |r: usize| raw.row_lines.get(r).copied().unwrap_or(r + 1);
             return Err(IngestError::NotIncreasing {
-                path: path(),
+                path: source.to_path_buf(),
                 line: line(i + 1),
                 column: 1,
                 previous_line: line(i),
@@ -625,38 +797,7 @@ pub fn trial_from_export(
             });
         }
     }
-
-    if let Some(warning) = screening.warning(|row| time_s.get(row).copied()) {
-        warnings.push(warning);
-    }
-    let trial = meta.trial_id.clone().unwrap_or_else(|| {
-        source
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "trial".to_owned())
-    });
-    Ok(LoadedTrial {
-        meta,
-        meta_source,
-        tracks: Tracks {
-            trial,
-            markers,
-            frame,
-            time_s,
-            x_m: x_sorted,
-            y_m: y_sorted,
-            confidence: has_confidence.then_some(confidence_sorted),
-            pixels,
-        },
-        format: SourceFormat::WinAnalyze(raw.dialect.clone()),
-        salvaged: None,
-        low_confidence,
-        untracked_markers: untracked,
-        screening,
-        warnings,
-        source: source.to_path_buf(),
-        video: None,
-    })
+    Ok(time_s)
 }
 
 /// The image coordinates of a pixel export (every selected point in pixels), in the
