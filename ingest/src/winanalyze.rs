@@ -1414,42 +1414,35 @@ impl RowParser<'_> {
 // The reader
 // ------------------------------------------------------------------------------------------
 
-/// Reads a WINanalyze CSV export from memory; `path` is only used in error messages.
-///
-/// Values stay in file units; see [`crate::load_trial`] for calibration. Errors name the
-/// file, the 1-based line and column, and what was expected. Never panics.
-pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, IngestError> {
-    // HDF5 (DeepLabCut `.h5`, SLEAP `.analysis.h5`) is binary: recognised by its signature.
-    if crate::hdf5_pose::is_hdf5(bytes) {
-        return crate::hdf5_pose::read_hdf5_pose(bytes, path);
-    }
-    let decoded = crate::encoding::decode(bytes, path)?;
-    let (encoding, bom) = (decoded.encoding, decoded.utf8_bom);
-    let text: &str = &decoded.text;
-    if text.bytes().all(|b| b.is_ascii_whitespace()) {
-        return Err(IngestError::Empty {
-            path: path.to_path_buf(),
-        });
-    }
-    // Trackers' text layouts are recognised from the content, not the extension.
+/// A tracker's text file (DeepLabCut, SLEAP, Tracker, Kinovea, DLTdv8), recognised from its
+/// content and read by its reader; `None` for anything else.
+fn read_tracker_text(
+    text: &str,
+    path: &Path,
+    encoding: crate::TextEncoding,
+    bom: bool,
+) -> Option<Result<WinAnalyzeExport, IngestError>> {
     if crate::deeplabcut::is_deeplabcut(text) {
-        return crate::deeplabcut::read_deeplabcut(text, path, encoding, bom);
+        Some(crate::deeplabcut::read_deeplabcut(
+            text, path, encoding, bom,
+        ))
+    } else if crate::sleap::is_sleap_csv(text) {
+        Some(crate::sleap::read_sleap_csv(text, path, encoding, bom))
+    } else if crate::osp_tracker::is_tracker(text) {
+        Some(crate::osp_tracker::read_tracker(text, path, encoding, bom))
+    } else if crate::kinovea::is_kinovea(text) {
+        Some(crate::kinovea::read_kinovea(text, path, encoding, bom))
+    } else if crate::dltdv::is_dltdv(text) {
+        Some(crate::dltdv::read_dltdv(text, path, encoding, bom))
+    } else {
+        None
     }
-    if crate::sleap::is_sleap_csv(text) {
-        return crate::sleap::read_sleap_csv(text, path, encoding, bom);
-    }
-    if crate::osp_tracker::is_tracker(text) {
-        return crate::osp_tracker::read_tracker(text, path, encoding, bom);
-    }
-    if crate::kinovea::is_kinovea(text) {
-        return crate::kinovea::read_kinovea(text, path, encoding, bom);
-    }
-    if crate::dltdv::is_dltdv(text) {
-        return crate::dltdv::read_dltdv(text, path, encoding, bom);
-    }
-    let line_ending = LineEnding::of(text);
+}
 
-    // Header detection: per separator, the first qualifying line; best score wins.
+/// The header row of a WINanalyze export and its separator: per separator, the first
+/// qualifying line within [`HEADER_SEARCH_LINES`] non-blank lines; the best score wins, an
+/// earlier line on ties.
+fn find_header(text: &str, path: &Path) -> Result<(usize, Separator), IngestError> {
     let mut best: Option<(usize, usize, Separator)> = None; // (score, line, sep)
     let mut lines_scanned = 0;
     for sep in Separator::ALL {
@@ -1476,12 +1469,38 @@ pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, In
         }
         lines_scanned = lines_scanned.max(scanned.min(HEADER_SEARCH_LINES));
     }
-    let Some((_, header_line, sep)) = best else {
-        return Err(IngestError::NoHeader {
+    match best {
+        Some((_, header_line, sep)) => Ok((header_line, sep)),
+        None => Err(IngestError::NoHeader {
             path: path.to_path_buf(),
             lines_scanned,
+        }),
+    }
+}
+
+/// Reads a WINanalyze CSV export from memory; `path` is only used in error messages.
+///
+/// Values stay in file units; see [`crate::load_trial`] for calibration. Errors name the
+/// file, the 1-based line and column, and what was expected. Never panics.
+pub fn read_winanalyze(bytes: &[u8], path: &Path) -> Result<WinAnalyzeExport, IngestError> {
+    // HDF5 (DeepLabCut `.h5`, SLEAP `.analysis.h5`) is binary: recognised by its signature.
+    if crate::hdf5_pose::is_hdf5(bytes) {
+        return crate::hdf5_pose::read_hdf5_pose(bytes, path);
+    }
+    let decoded = crate::encoding::decode(bytes, path)?;
+    let (encoding, bom) = (decoded.encoding, decoded.utf8_bom);
+    let text: &str = &decoded.text;
+    if text.bytes().all(|b| b.is_ascii_whitespace()) {
+        return Err(IngestError::Empty {
+            path: path.to_path_buf(),
         });
-    };
+    }
+    // Trackers' text layouts are recognised from the content, not the extension.
+    if let Some(export) = read_tracker_text(text, path, encoding, bom) {
+        return export;
+    }
+    let line_ending = LineEnding::of(text);
+    let (header_line, sep) = find_header(text, path)?;
     let sep_byte = sep.byte();
     let trim_tab = sep != Separator::Tab;
 
