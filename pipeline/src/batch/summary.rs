@@ -12,7 +12,7 @@ use super::{Manifest, SummaryRow, TrialInput};
 use crate::error::PipelineError;
 use crate::output::{self, write_atomic};
 use crate::trial::Analysis;
-use crate::trial::fit::{FIT_FIELDS, VARIANTS, estimate_part};
+use crate::trial::fit::{FIT_FIELDS, VARIANTS, estimate_part, fit_json_key};
 
 /// The summary row of a trial that failed with `error`.
 pub(crate) fn failed_row(input: &TrialInput, error: String) -> SummaryRow {
@@ -40,7 +40,7 @@ pub(crate) fn analysis_row(id: &str, a: &Analysis) -> SummaryRow {
                 .iter()
                 .map(|&field| {
                     let value = match estimate_part(field) {
-                        Some((parameter, part)) => get(parameter, part),
+                        Some((parameter, part)) => get(parameter, fit_json_key(part)),
                         None => v.get(field).and_then(serde_json::Value::as_f64),
                     };
                     (field.to_string(), value)

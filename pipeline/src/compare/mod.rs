@@ -500,12 +500,7 @@ fn fit_field(row: Option<&FitRow>, field: &str) -> Option<f64> {
                 "q_slip" => row.q_slip,
                 _ => row.eps_floor,
             }?;
-            match part {
-                "value" => Some(e.value),
-                "std_error" => e.std_error,
-                "ci95_low" => e.ci95.map(|c| c[0]),
-                _ => e.ci95.map(|c| c[1]),
-            }
+            e.part(part)
         }
         None => match field {
             "rmse_position_m" => row.rmse_position_m,

@@ -36,22 +36,32 @@ pub const FIT_FIELDS: [&str; 14] = [
     "rmse_velocity_mps",
 ];
 
-/// The estimated parameter and its part of a [`FIT_FIELDS`] name, as `fit.json` names them:
-/// `q_slip` -> (`q_slip`, `value`), `q_slip_se` -> (`q_slip`, `std_error`),
-/// `q_slip_ci95_low` -> (`q_slip`, `ci95_low`); None for the fields that are not estimates.
-pub fn estimate_part(field: &str) -> Option<(&'static str, &'static str)> {
+/// The estimated parameter and its part of a [`FIT_FIELDS`] name, the part as
+/// [`peristalsis_reports::Estimate::part`] names it: `q_slip` -> (`q_slip`, ``),
+/// `q_slip_se` -> (`q_slip`, `se`), `q_slip_ci95_low` -> (`q_slip`, `ci95_low`); None for
+/// the fields that are not estimates.
+pub fn estimate_part(field: &str) -> Option<(&'static str, &str)> {
     ["q_strain", "q_slip", "eps_floor"]
         .into_iter()
         .find_map(|p| {
-            let part = match field.strip_prefix(p)? {
-                "" => "value",
-                "_se" => "std_error",
-                "_ci95_low" => "ci95_low",
-                "_ci95_high" => "ci95_high",
+            let part = field.strip_prefix(p)?;
+            let part = match part.strip_prefix('_') {
+                Some(suffix @ ("se" | "ci95_low" | "ci95_high")) => suffix,
+                None if part.is_empty() => part,
                 _ => return None,
             };
             Some((p, part))
         })
+}
+
+/// The key of an estimate's part in `fit.json` (`value`, `std_error`, `ci95_low`,
+/// `ci95_high`) for a part named as [`estimate_part`] names it.
+pub fn fit_json_key(part: &str) -> &str {
+    match part {
+        "" => "value",
+        "se" => "std_error",
+        other => other,
+    }
 }
 
 /// The actuator phase lag of each marker, rad: marker i sits at actuator
