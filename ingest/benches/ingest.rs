@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use peristalsis_ingest::mcap_io::{McapReadOptions, read_mcap, write_mcap};
 use peristalsis_ingest::winanalyze::{
-    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    Dialect, Metadata, PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit,
     WinAnalyzeExport, WriteOptions, read_winanalyze, write_winanalyze,
 };
 use peristalsis_ingest::{McapCompression, McapWriteOptions, TrialMeta, trial_from_export};
@@ -40,50 +40,39 @@ fn export(rows: usize) -> WinAnalyzeExport {
     };
     let quantise = |v: f64| (v * 1e4).round() / 1e4;
     let points = (0..12)
-        .map(|k| PointTrack {
-            name: format!("P{}", k + 1),
-            unit: Some(Unit::Mm),
-            x: (0..rows)
-                .map(|i| {
-                    let t = i as f64 / 100.0;
-                    let phase = 2.0 * std::f64::consts::PI * (0.9 * t - k as f64 / 6.0);
-                    Some(quantise(
-                        1000.0 - 27.5 * k as f64 + 70.0 * t + 4.0 * phase.sin() + noise(),
-                    ))
-                })
-                .collect(),
-            y: (0..rows)
-                .map(|i| Some(quantise(10.0 + 3.0 * (i as f64 * 0.05).cos() + noise())))
-                .collect(),
-            confidence: None,
-            individual: None,
-            camera: None,
+        .map(|k| {
+            PointTrack::new(
+                format!("P{}", k + 1),
+                Some(Unit::Mm),
+                (0..rows)
+                    .map(|i| {
+                        let t = i as f64 / 100.0;
+                        let phase = 2.0 * std::f64::consts::PI * (0.9 * t - k as f64 / 6.0);
+                        Some(quantise(
+                            1000.0 - 27.5 * k as f64 + 70.0 * t + 4.0 * phase.sin() + noise(),
+                        ))
+                    })
+                    .collect(),
+                (0..rows)
+                    .map(|i| Some(quantise(10.0 + 3.0 * (i as f64 * 0.05).cos() + noise())))
+                    .collect(),
+            )
         })
         .collect();
-    WinAnalyzeExport {
-        dialect: Dialect {
-            separator: Separator::Semicolon,
-            decimal_comma: false,
-            encoding: peristalsis_ingest::TextEncoding::Utf8,
-            bom: false,
-            line_ending: LineEnding::Lf,
-            unit: Some(Unit::Mm),
-            unit_row: false,
-            header_line: 0,
-            header: Vec::new(),
-            metadata: Metadata::default(),
-            format: Default::default(),
-        },
-        time: Some(TimeColumn {
+    WinAnalyzeExport::in_memory(
+        Dialect::in_memory(
+            TextFormat::default(),
+            Separator::Semicolon,
+            Some(Unit::Mm),
+            Metadata::default(),
+        ),
+        Some(TimeColumn {
             unit: TimeUnit::S,
             values: (0..rows).map(|i| i as f64 / 100.0).collect(),
         }),
-        frame: Some((0..rows as u32).collect()),
+        Some((0..rows as u32).collect()),
         points,
-        extras: Vec::new(),
-        row_lines: Vec::new(),
-        warnings: Vec::new(),
-    }
+    )
 }
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -346,10 +335,17 @@ fn main() {
     let rows = env_usize("BENCH_ROWS", 100_000);
     let runs = env_usize("BENCH_RUNS", 7);
     let table = export(rows);
-    let path = Path::new("bench");
     println!("ingest throughput, {rows} frames x 12 markers, median of {runs} runs, one core");
+    text_readers(&table, runs, rows);
+    hdf5_fixtures(runs);
+    video_tracking(runs);
+    mcap_readers(&table, runs, rows);
+}
 
-    let csv = write_winanalyze(&table, &WriteOptions::default());
+/// The same motion in every text layout (WINanalyze, DeepLabCut, SLEAP, Tracker, Kinovea,
+/// DLTdv8), each read to calibrated tracks.
+fn text_readers(table: &WinAnalyzeExport, runs: usize, rows: usize) {
+    let csv = write_winanalyze(table, &WriteOptions::default());
     text_to_tracks("WINanalyze CSV", &csv, &TrialMeta::default(), runs, rows);
     // The same motion as a DeepLabCut CSV (coords x, y, likelihood; pixels at 3 decimals,
     // likelihoods at pandas' 17 digits), read to calibrated tracks.
@@ -360,42 +356,39 @@ fn main() {
     dlc_meta.calibration.metres_per_unit = Some(0.0005);
     text_to_tracks(
         "DeepLabCut CSV",
-        &deeplabcut_csv(&table),
+        &deeplabcut_csv(table),
         &dlc_meta,
         runs,
         rows,
     );
     text_to_tracks(
         "SLEAP analysis CSV",
-        &sleap_csv(&table),
+        &sleap_csv(table),
         &dlc_meta,
         runs,
         rows,
     );
     text_to_tracks(
         "OSP Tracker data",
-        &tracker_txt(&table),
+        &tracker_txt(table),
         &TrialMeta::default(),
         runs,
         rows,
     );
-    text_to_tracks("Kinovea CSV", &kinovea_csv(&table), &dlc_meta, runs, rows);
-    text_to_tracks(
-        "DLTdv8 xypts CSV",
-        &dltdv_csv(&table),
-        &dlc_meta,
-        runs,
-        rows,
-    );
-    hdf5_fixtures(runs);
-    video_tracking(runs);
+    text_to_tracks("Kinovea CSV", &kinovea_csv(table), &dlc_meta, runs, rows);
+    text_to_tracks("DLTdv8 xypts CSV", &dltdv_csv(table), &dlc_meta, runs, rows);
+}
 
+/// The same motion as MCAP files (unchunked, chunked without compression, zstd, lz4), each
+/// read to calibrated tracks; throughput of the file and of its JSON messages.
+fn mcap_readers(table: &WinAnalyzeExport, runs: usize, rows: usize) {
+    let path = Path::new("bench");
     let message_bytes = {
         // The JSON payload, as the reader sees it: the unchunked file minus framing.
         let unchunked = write_mcap(
             Cursor::new(Vec::new()),
             path,
-            &table,
+            table,
             None,
             None,
             &McapWriteOptions {
@@ -434,7 +427,7 @@ fn main() {
         if !selected(name) {
             continue;
         }
-        let bytes = write_mcap(Cursor::new(Vec::new()), path, &table, None, None, &options)
+        let bytes = write_mcap(Cursor::new(Vec::new()), path, table, None, None, &options)
             .expect("mcap")
             .into_inner();
         let (d, n) = time(runs, || {

@@ -22,8 +22,14 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, first_content_line, number_cell, pixel_dialect, split_cells};
+use crate::tracker_text::{
+    CellAt, first_content_line, layout_error, number_cell, pixel_dialect, row_length_error,
+    split_cells, tracker_export,
+};
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
+
+/// The format layout errors name.
+const FORMAT: &str = "DeepLabCut CSV";
 
 /// The name of the level row that starts every DeepLabCut CSV.
 const SCORER: &str = "scorer";
@@ -36,6 +42,8 @@ pub fn is_deeplabcut(text: &str) -> bool {
         .is_some_and(|cell| unquote(cell) == SCORER)
 }
 
+/// A cell without blanks (Unicode ones too, unlike [`crate::tracker_text::unquote`]) and
+/// one pair of double quotes around it.
 fn unquote(cell: &str) -> &str {
     let cell = cell.trim();
     cell.strip_prefix('"')
@@ -60,14 +68,14 @@ fn header_records(text: &str, path: &Path) -> Result<(Vec<Record>, usize, usize)
     let mut out = Vec::new();
     let mut record = csv::StringRecord::new();
     loop {
-        let more = reader
-            .read_record(&mut record)
-            .map_err(|e| IngestError::TrackerLayout {
-                path: path.to_path_buf(),
-                line: e.position().map_or(0, |p| p.line() as usize),
-                format: "DeepLabCut CSV",
-                message: format!("not readable as CSV: {e}"),
-            })?;
+        let more = reader.read_record(&mut record).map_err(|e| {
+            layout_error(
+                path,
+                e.position().map_or(0, |p| p.line() as usize),
+                FORMAT,
+                format!("not readable as CSV: {e}"),
+            )
+        })?;
         if !more {
             break;
         }
@@ -137,20 +145,7 @@ pub fn read_deeplabcut(
     if labelled {
         sort_by_frame(&mut frames, &mut row_lines, &mut values, path)?;
     }
-    let mut warnings = Vec::new();
-    if let Some(first) = short_rows.first() {
-        warnings.push(format!(
-            "{} row(s) shorter than the header (first at line {first}): their missing \
-             trailing cells are gaps, as pandas reads them",
-            short_rows.len()
-        ));
-    }
-    if !ignored.is_empty() {
-        warnings.push(format!(
-            "DeepLabCut coords other than x, y, likelihood were ignored: {}",
-            ignored.into_iter().collect::<Vec<_>>().join(", ")
-        ));
-    }
+    let warnings = read_warnings(&short_rows, ignored);
     let individuals: Vec<String> =
         parts
             .iter()
@@ -192,33 +187,39 @@ pub fn read_deeplabcut(
     if !individuals.is_empty() {
         pairs.push(("Individuals".to_owned(), individuals.join(", ")));
     }
+    let dialect = pixel_dialect(
+        text,
+        (encoding, bom),
+        coords_row.line,
+        coords_row.fields.clone(),
+        pairs,
+        TextFormat::DeepLabCut,
+    );
     Ok(WinAnalyzeExport {
-        dialect: pixel_dialect(
-            text,
-            encoding,
-            bom,
-            coords_row.line,
-            coords_row.fields.clone(),
-            pairs,
-            TextFormat::DeepLabCut,
-        ),
-        time: None,
         frame: Some(frames),
-        points,
-        extras: Vec::new(),
-        row_lines,
         warnings,
+        ..tracker_export(dialect, points, row_lines)
     })
 }
 
-/// A layout error of a DeepLabCut CSV at `line`.
-fn layout(path: &Path, line: usize, message: String) -> IngestError {
-    IngestError::TrackerLayout {
-        path: path.to_path_buf(),
-        line,
-        format: "DeepLabCut CSV",
-        message,
+/// The warnings of a read: rows shorter than the header (`short_rows`, their lines), and
+/// the coords that were not read.
+fn read_warnings(short_rows: &[usize], ignored: BTreeSet<String>) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if let Some(first) = short_rows.first() {
+        warnings.push(format!(
+            "{} row(s) shorter than the header (first at line {first}): their missing \
+             trailing cells are gaps, as pandas reads them",
+            short_rows.len()
+        ));
     }
+    if !ignored.is_empty() {
+        warnings.push(format!(
+            "DeepLabCut coords other than x, y, likelihood were ignored: {}",
+            ignored.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    warnings
 }
 
 /// The level rows of the header (scorer, optional individuals, bodyparts, coords), all of
@@ -238,7 +239,7 @@ struct LevelRows<'r> {
 /// Finds and checks the level rows: each where DeepLabCut writes it, all as wide as the
 /// `coords` row, and at least one coordinate column after the index.
 fn level_rows<'r>(rows: &'r [Record], path: &Path) -> Result<LevelRows<'r>, IngestError> {
-    let layout = |line: usize, message: String| layout(path, line, message);
+    let layout = |line: usize, message: String| layout_error(path, line, FORMAT, message);
     let level = |k: usize| {
         rows.get(k)
             .and_then(|r| r.fields.first())
@@ -327,7 +328,7 @@ fn body_part_columns(
     levels: &LevelRows<'_>,
     path: &Path,
 ) -> Result<(Vec<Columns>, BTreeSet<String>), IngestError> {
-    let layout = |line: usize, message: String| layout(path, line, message);
+    let layout = |line: usize, message: String| layout_error(path, line, FORMAT, message);
     let LevelRows {
         individuals_row,
         bodyparts_row,
@@ -427,115 +428,185 @@ fn data_rows(
     parts: &[Columns],
     path: &Path,
 ) -> Result<DataRows, IngestError> {
-    let LevelRows {
-        bodyparts_row,
-        coords_row,
-        index_columns,
-        width,
-        ..
-    } = *levels;
+    let mut reader = RowReader::new(body, levels, parts, path);
+    let mut fields: Vec<&str> = Vec::with_capacity(levels.width);
+    for (line, text_line) in body_lines(body, data_line) {
+        if text_line.contains('"') {
+            let owned = quoted_fields(text_line);
+            let quoted: Vec<&str> = owned.iter().map(String::as_str).collect();
+            reader.row(line, &quoted)?;
+        } else {
+            fields.clear();
+            split_cells(text_line, b',', &mut fields);
+            reader.row(line, &fields)?;
+        }
+    }
+    Ok(reader.out)
+}
+
+/// The non-blank lines of the data rows (`body`, its first line at `data_line`) with their
+/// numbers, line endings removed.
+fn body_lines(body: &str, data_line: usize) -> impl Iterator<Item = (usize, &str)> {
+    body.split('\n')
+        .enumerate()
+        .filter_map(move |(k, raw_line)| {
+            let text_line = raw_line.strip_suffix('\r').unwrap_or(raw_line);
+            (!text_line.trim().is_empty()).then_some((data_line + k, text_line))
+        })
+}
+
+/// Which fields of a row are read: the x, y and likelihood of every body part.
+fn used_fields(parts: &[Columns], width: usize) -> Vec<bool> {
     let mut used = vec![false; width];
     for p in parts {
         for c in [p.x, p.y, p.likelihood].into_iter().flatten() {
             used[c] = true;
         }
     }
-    // A row is at least one byte per field: the file bounds the reservation.
-    let capacity = body.len() / width.max(1);
-    let mut frames: Vec<u32> = Vec::with_capacity(capacity);
-    let mut row_lines = Vec::with_capacity(capacity);
-    let mut values: Vec<Vec<Option<f64>>> = (0..width)
-        .map(|c| Vec::with_capacity(if used[c] { capacity } else { 0 }))
-        .collect();
-    // Labelled data lists images in the order they were labelled (multi-animal projects
-    // do not sort them): their rows are sorted by frame below. Pose estimates are one row
-    // per video frame, in order.
-    let labelled = parts.iter().all(|p| p.likelihood.is_none());
-    // Rows shorter than the header: pandas reads the missing trailing cells as NaN, so do
-    // we (counted in a warning); longer rows are an error.
-    let mut short_rows: Vec<usize> = Vec::new();
-    let mut row = |line: usize, fields: &[&str]| -> Result<(), IngestError> {
+    used
+}
+
+/// Reads data rows one at a time into [`DataRows`], against the level rows.
+struct RowReader<'a> {
+    levels: LevelRows<'a>,
+    /// Per field, whether it is read ([`used_fields`]).
+    used: Vec<bool>,
+    path: &'a Path,
+    out: DataRows,
+}
+
+impl<'a> RowReader<'a> {
+    /// A reader with its columns reserved for `body`: a row is at least one byte per field,
+    /// so the file bounds the reservation.
+    fn new(body: &str, levels: &LevelRows<'a>, parts: &[Columns], path: &'a Path) -> Self {
+        let width = levels.width;
+        let used = used_fields(parts, width);
+        let capacity = body.len() / width.max(1);
+        let out = DataRows {
+            frames: Vec::with_capacity(capacity),
+            row_lines: Vec::with_capacity(capacity),
+            values: (0..width)
+                .map(|c| Vec::with_capacity(if used[c] { capacity } else { 0 }))
+                .collect(),
+            // Rows shorter than the header: pandas reads the missing trailing cells as
+            // NaN, so do we (counted in a warning); longer rows are an error.
+            short_rows: Vec::new(),
+            // Labelled data lists images in the order they were labelled (multi-animal
+            // projects do not sort them): their rows are sorted by frame afterwards. Pose
+            // estimates are one row per video frame, in order.
+            labelled: parts.iter().all(|p| p.likelihood.is_none()),
+        };
+        Self {
+            levels: *levels,
+            used,
+            path,
+            out,
+        }
+    }
+
+    /// Reads the data row `fields` at `line`: its length, its frame, then the values of the
+    /// read fields.
+    #[inline]
+    fn row(&mut self, line: usize, fields: &[&str]) -> Result<(), IngestError> {
+        self.check_length(line, fields)?;
+        if fields.len() < self.levels.width {
+            self.out.short_rows.push(line);
+        }
+        let frame = self.frame(line, fields)?;
+        self.check_increasing(line, frame)?;
+        self.out.frames.push(frame);
+        self.out.row_lines.push(line);
+        self.push_values(line, fields)
+    }
+
+    /// Checks that the row is longer than the index and no longer than the header.
+    #[inline]
+    fn check_length(&self, line: usize, fields: &[&str]) -> Result<(), IngestError> {
+        let LevelRows {
+            coords_row,
+            index_columns,
+            width,
+            ..
+        } = self.levels;
         if fields.len() > width || fields.len() <= index_columns {
-            return Err(IngestError::RowLength {
-                path: path.to_path_buf(),
+            return Err(row_length_error(
+                fields,
+                width,
                 line,
-                found: fields.len(),
-                expected: width,
-                header_line: coords_row.line,
-            });
+                coords_row.line,
+                self.path,
+            ));
         }
-        if fields.len() < width {
-            short_rows.push(line);
-        }
-        let frame = frame_of(&fields[..index_columns]).unwrap_or(frames.len() as u64);
-        let frame = u32::try_from(frame).map_err(|_| IngestError::InvalidCell {
-            path: path.to_path_buf(),
+        Ok(())
+    }
+
+    /// The row's frame from its index ([`frame_of`]; the row's number without one); a
+    /// frame of 2^32 or more is an error.
+    #[inline]
+    fn frame(&self, line: usize, fields: &[&str]) -> Result<u32, IngestError> {
+        let index_columns = self.levels.index_columns;
+        let frame = frame_of(&fields[..index_columns]).unwrap_or(self.out.frames.len() as u64);
+        u32::try_from(frame).map_err(|_| IngestError::InvalidCell {
+            path: self.path.to_path_buf(),
             line,
             column: 1,
             field: index_columns,
             header: "frame index".into(),
             text: fields[index_columns - 1].to_owned(),
             expected: "a frame number below 2^32".into(),
-        })?;
-        if let Some(&last) = frames.last()
+        })
+    }
+
+    /// Checks that a pose estimate's frame comes after the previous row's (labelled data
+    /// may come in any order).
+    #[inline]
+    fn check_increasing(&self, line: usize, frame: u32) -> Result<(), IngestError> {
+        if let Some(&last) = self.out.frames.last()
             && frame <= last
-            && !labelled
+            && !self.out.labelled
         {
             return Err(IngestError::NotIncreasing {
-                path: path.to_path_buf(),
+                path: self.path.to_path_buf(),
                 line,
                 column: 1,
-                previous_line: row_lines.last().copied().unwrap_or(0),
+                previous_line: self.out.row_lines.last().copied().unwrap_or(0),
                 what: "frame number",
                 previous: last.to_string(),
                 found: frame.to_string(),
             });
         }
-        frames.push(frame);
-        row_lines.push(line);
+        Ok(())
+    }
+
+    /// Appends the value of every read field after the index (a gap past a short row's
+    /// end).
+    #[inline]
+    fn push_values(&mut self, line: usize, fields: &[&str]) -> Result<(), IngestError> {
+        let LevelRows {
+            bodyparts_row,
+            coords_row,
+            index_columns,
+            width,
+            ..
+        } = self.levels;
         for c in index_columns..width {
-            if !used[c] {
+            if !self.used[c] {
                 continue;
             }
             let at = CellAt {
-                path,
+                path: self.path,
                 line,
                 fields,
                 field: c,
                 header: (&bodyparts_row.fields[c], &coords_row.fields[c]),
             };
-            values[c].push(match fields.get(c) {
+            self.out.values[c].push(match fields.get(c) {
                 Some(cell) => number_cell(cell, &at)?,
                 None => None,
             });
         }
         Ok(())
-    };
-    let mut fields: Vec<&str> = Vec::with_capacity(width);
-    for (k, raw_line) in body.split('\n').enumerate() {
-        let line = data_line + k;
-        let text_line = raw_line.strip_suffix('\r').unwrap_or(raw_line);
-        if text_line.trim().is_empty() {
-            continue;
-        }
-        if text_line.contains('"') {
-            let owned = quoted_fields(text_line);
-            let quoted: Vec<&str> = owned.iter().map(String::as_str).collect();
-            row(line, &quoted)?;
-        } else {
-            fields.clear();
-            split_cells(text_line, b',', &mut fields);
-            row(line, &fields)?;
-        }
     }
-
-    Ok(DataRows {
-        frames,
-        row_lines,
-        values,
-        short_rows,
-        labelled,
-    })
 }
 
 /// Puts labelled-data rows in frame order (the values of every column with them); two
@@ -552,15 +623,15 @@ fn sort_by_frame(
     let mut order: Vec<usize> = (0..frames.len()).collect();
     order.sort_by_key(|&i| (frames[i], row_lines[i]));
     if let Some(w) = order.windows(2).find(|w| frames[w[0]] == frames[w[1]]) {
-        return Err(IngestError::TrackerLayout {
-            path: path.to_path_buf(),
-            line: row_lines[w[1]],
-            format: "DeepLabCut CSV",
-            message: format!(
+        return Err(layout_error(
+            path,
+            row_lines[w[1]],
+            FORMAT,
+            format!(
                 "frame {} is labelled twice (also at line {}); expected one row per image",
                 frames[w[0]], row_lines[w[0]]
             ),
-        });
+        ));
     }
     *frames = order.iter().map(|&i| frames[i]).collect();
     *row_lines = order.iter().map(|&i| row_lines[i]).collect();

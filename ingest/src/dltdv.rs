@@ -17,10 +17,11 @@ use std::path::Path;
 
 use crate::error::IngestError;
 use crate::tracker_text::{
-    CellAt, HeaderPoints, Slot, content_lines, first_content_line, number_cell, pixel_dialect,
-    split_cells,
+    HeaderPoints, PointColumns, Slot, check_row_width, comma_header, content_lines,
+    drop_empty_tail, field_value, first_content_line, header_cells, layout_error, owned_cells,
+    pixel_dialect, pixel_point, split_cells, tracker_export,
 };
-use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
+use crate::winanalyze::{PointTrack, TextFormat, WinAnalyzeExport};
 
 const FORMAT: &str = "DLTdv8 xypts CSV";
 
@@ -41,131 +42,28 @@ fn point_column(name: &str) -> Option<(&str, u32, char)> {
 /// `<point>_cam<j>_<X|Y|U|V>`.
 pub fn is_dltdv(text: &str) -> bool {
     first_content_line(text).is_some_and(|l| {
-        let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
+        let mut cells = header_cells(l);
         cells.clone().count() >= 2 && cells.all(|c| point_column(c).is_some())
     })
 }
 
-/// Reads a DLTdv8 xypts CSV already decoded to `text`.
+/// Reads a DLTdv8 xypts CSV already decoded to `text`: the point and camera of every
+/// column (`view_columns`), the data rows (`read_rows`), then one point per point and
+/// camera (`view_points`).
 pub fn read_dltdv(
     text: &str,
     path: &Path,
     encoding: crate::TextEncoding,
     bom: bool,
 ) -> Result<WinAnalyzeExport, IngestError> {
-    let layout = |line: usize, message: String| IngestError::TrackerLayout {
-        path: path.to_path_buf(),
-        line,
-        format: FORMAT,
-        message,
-    };
     let mut lines = content_lines(text);
-    let Some((header_line, header)) = lines.next() else {
-        return Err(IngestError::Empty {
-            path: path.to_path_buf(),
-        });
-    };
-    let columns: Vec<&str> = header
-        .split(',')
-        .map(|c| c.trim().trim_matches('"'))
-        .collect();
-    // Keyed by (point, camera).
-    let mut views: HeaderPoints<(String, u32)> = HeaderPoints::new();
-    // `_U`/`_V` (8.4 and later) or `_X`/`_Y`: one file writes one of them.
-    let mut uv_style: Option<bool> = None;
-    for (c, name) in columns.iter().enumerate() {
-        let Some((point, camera, axis)) = point_column(name) else {
-            return Err(layout(
-                header_line,
-                format!(
-                    "field {}: expected `<point>_cam<j>_X` or `_Y` (`_U`/`_V` since DLTdv 8.4), \
-                     found `{name}`",
-                    c + 1
-                ),
-            ));
-        };
-        let uv = name.ends_with("_U") || name.ends_with("_V");
-        if *uv_style.get_or_insert(uv) != uv {
-            return Err(layout(
-                header_line,
-                format!(
-                    "field {}: `{name}` mixes DLTdv's `_U`/`_V` and `_X`/`_Y` column names",
-                    c + 1
-                ),
-            ));
-        }
-        let slot = if axis == 'X' { Slot::X } else { Slot::Y };
-        if !views.put((point.to_owned(), camera), slot, c) {
-            return Err(layout(
-                header_line,
-                format!(
-                    "field {}: a second {axis} column for `{point}` in camera {camera}",
-                    c + 1
-                ),
-            ));
-        }
-    }
-    if let Some(((point, camera), missing)) = views.incomplete() {
-        return Err(layout(
-            header_line,
-            format!(
-                "`{point}` in camera {camera} has no {} column; expected a column pair per \
-                 point and camera",
-                missing.letter()
-            ),
-        ));
-    }
-    let views = views.0;
-    let width = columns.len();
-    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); width];
-    let mut row_lines = Vec::new();
-    let mut fields: Vec<&str> = Vec::with_capacity(width);
-    for (line, row) in lines {
-        fields.clear();
-        split_cells(row, b',', &mut fields);
-        if fields.len() > width && fields[width..].iter().all(|f| f.is_empty()) {
-            fields.truncate(width);
-        }
-        if fields.len() != width {
-            return Err(IngestError::RowLength {
-                path: path.to_path_buf(),
-                line,
-                found: fields.len(),
-                expected: width,
-                header_line,
-            });
-        }
-        for (c, column) in values.iter_mut().enumerate() {
-            let at = CellAt {
-                path,
-                line,
-                fields: &fields,
-                field: c,
-                header: (columns[c], ""),
-            };
-            column.push(number_cell(fields[c], &at)?);
-        }
-        row_lines.push(line);
-    }
+    let (header_line, columns) = comma_header(&mut lines, path)?;
+    let views = view_columns(&columns, header_line, path)?;
+    let rows = read_rows(lines, &columns, header_line, path)?;
     let mut cameras: Vec<u32> = views.iter().map(|v| v.key.1).collect();
     cameras.sort_unstable();
     cameras.dedup();
-    let points: Vec<PointTrack> = views
-        .iter()
-        .map(|v| PointTrack {
-            name: v.key.0.clone(),
-            unit: Some(Unit::Px),
-            x: v.x
-                .map(|c| std::mem::take(&mut values[c]))
-                .unwrap_or_default(),
-            y: v.y
-                .map(|c| std::mem::take(&mut values[c]))
-                .unwrap_or_default(),
-            confidence: None,
-            individual: None,
-            camera: Some(v.key.1),
-        })
-        .collect();
+    let points = view_points(&views, rows.values);
     let pairs = vec![
         ("Format".to_owned(), FORMAT.to_owned()),
         (
@@ -177,23 +75,127 @@ pub fn read_dltdv(
                 .join(", "),
         ),
     ];
-    Ok(WinAnalyzeExport {
-        dialect: pixel_dialect(
-            text,
-            encoding,
-            bom,
+    let dialect = pixel_dialect(
+        text,
+        (encoding, bom),
+        header_line,
+        owned_cells(&columns),
+        pairs,
+        TextFormat::DltDv,
+    );
+    Ok(tracker_export(dialect, points, rows.row_lines))
+}
+
+/// The X and Y column of each (point, camera) in order of first appearance; a column of
+/// another name, `_U`/`_V` mixed with `_X`/`_Y`, a duplicate or a view without X or Y is
+/// an error.
+fn view_columns(
+    columns: &[&str],
+    header_line: usize,
+    path: &Path,
+) -> Result<Vec<PointColumns<(String, u32)>>, IngestError> {
+    // Keyed by (point, camera).
+    let mut views: HeaderPoints<(String, u32)> = HeaderPoints::new();
+    // `_U`/`_V` (8.4 and later) or `_X`/`_Y`: one file writes one of them.
+    let mut uv_style: Option<bool> = None;
+    for (c, name) in columns.iter().enumerate() {
+        let Some((point, camera, axis)) = point_column(name) else {
+            return Err(layout_error(
+                path,
+                header_line,
+                FORMAT,
+                format!(
+                    "field {}: expected `<point>_cam<j>_X` or `_Y` (`_U`/`_V` since DLTdv 8.4), \
+                     found `{name}`",
+                    c + 1
+                ),
+            ));
+        };
+        let uv = name.ends_with("_U") || name.ends_with("_V");
+        if *uv_style.get_or_insert(uv) != uv {
+            return Err(layout_error(
+                path,
+                header_line,
+                FORMAT,
+                format!(
+                    "field {}: `{name}` mixes DLTdv's `_U`/`_V` and `_X`/`_Y` column names",
+                    c + 1
+                ),
+            ));
+        }
+        let slot = if axis == 'X' { Slot::X } else { Slot::Y };
+        if !views.put((point.to_owned(), camera), slot, c) {
+            return Err(layout_error(
+                path,
+                header_line,
+                FORMAT,
+                format!(
+                    "field {}: a second {axis} column for `{point}` in camera {camera}",
+                    c + 1
+                ),
+            ));
+        }
+    }
+    if let Some(((point, camera), missing)) = views.incomplete() {
+        return Err(layout_error(
+            path,
             header_line,
-            columns.iter().map(|c| (*c).to_owned()).collect(),
-            pairs,
-            TextFormat::DltDv,
-        ),
-        time: None,
-        frame: None,
-        points,
-        extras: Vec::new(),
-        row_lines,
-        warnings: Vec::new(),
-    })
+            FORMAT,
+            format!(
+                "`{point}` in camera {camera} has no {} column; expected a column pair per \
+                 point and camera",
+                missing.letter()
+            ),
+        ));
+    }
+    Ok(views.0)
+}
+
+/// The values of the data rows.
+struct Rows {
+    /// Per column, its value per row.
+    values: Vec<Vec<Option<f64>>>,
+    /// 1-based file line of every row.
+    row_lines: Vec<usize>,
+}
+
+/// Every column's value per data row (empty cells past the header's width dropped), and
+/// the line of each row; a row of another width or a bad cell is an error.
+fn read_rows<'t>(
+    lines: impl Iterator<Item = (usize, &'t str)>,
+    columns: &[&str],
+    header_line: usize,
+    path: &Path,
+) -> Result<Rows, IngestError> {
+    let width = columns.len();
+    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::new(); width];
+    let mut row_lines = Vec::new();
+    let mut fields: Vec<&str> = Vec::with_capacity(width);
+    for (line, row) in lines {
+        fields.clear();
+        split_cells(row, b',', &mut fields);
+        drop_empty_tail(&mut fields, width);
+        check_row_width(&fields, width, line, header_line, path)?;
+        for (c, column) in values.iter_mut().enumerate() {
+            column.push(field_value(path, line, &fields, c, columns[c], false)?);
+        }
+        row_lines.push(line);
+    }
+    Ok(Rows { values, row_lines })
+}
+
+/// Every (point, camera) as a point in pixels, its X and Y values moved out of `values`.
+fn view_points(
+    views: &[PointColumns<(String, u32)>],
+    mut values: Vec<Vec<Option<f64>>>,
+) -> Vec<PointTrack> {
+    views
+        .iter()
+        .map(|v| PointTrack {
+            camera: Some(v.key.1),
+            ..pixel_point(v.key.0.clone(), v, &mut values)
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -10,8 +10,8 @@ use crate::load::{
     LoadOptions, LoadedTrial, SourceFormat, load_mcap, mean, median, read_sidecar, resolve_meta,
     trial_from_export,
 };
-use crate::mcap_io::is_mcap_file;
-use crate::winanalyze::{Unit, WinAnalyzeExport};
+use crate::mcap_io::{McapInfo, is_mcap_file};
+use crate::winanalyze::{Dialect, Unit, WinAnalyzeExport};
 
 /// Where the reported frame rate comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -280,6 +280,31 @@ pub fn inspect_with(
 
 impl fmt::Display for InspectReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write_sources(f)?;
+        match &self.format {
+            SourceFormat::WinAnalyze(d) => write_table_format(f, d)?,
+            SourceFormat::Mcap(info) => write_mcap_layout(f, info)?,
+            SourceFormat::Generated { generator } => {
+                writeln!(f, "generated:  by {generator}")?;
+            }
+        }
+        self.write_frames(f)?;
+        self.write_markers(f)?;
+        self.write_dropped(f)?;
+        self.write_glitches(f)?;
+        if !self.extras.is_empty() {
+            writeln!(f, "extras:     {}", self.extras.join(", "))?;
+        }
+        for w in &self.warnings {
+            writeln!(f, "warning:    {w}")?;
+        }
+        Ok(())
+    }
+}
+
+impl InspectReport {
+    /// The `export:`, `sidecar:`, `trial:` and `not ready:` lines.
+    fn write_sources(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "export:     {}", self.source.display())?;
         match &self.meta_source {
             Some(p) => writeln!(f, "sidecar:    {}", p.display())?,
@@ -289,99 +314,11 @@ impl fmt::Display for InspectReport {
         for need in &self.needs {
             writeln!(f, "not ready:  {need}")?;
         }
-        match &self.format {
-            SourceFormat::WinAnalyze(d) => {
-                writeln!(f, "format:     {}", d.format.name())?;
-                if d.format.is_hdf5() {
-                    writeln!(f, "container:  HDF5")?;
-                } else if d.format == crate::TextFormat::Video {
-                    writeln!(
-                        f,
-                        "tracking:   markers detected and linked in every frame (sidecar \
-                         [tracking]); x, y in pixels, y down"
-                    )?;
-                } else {
-                    writeln!(
-                        f,
-                        "dialect:    {}, separator {}, decimal {}, {}{}, header at line {}{}",
-                        d.encoding,
-                        d.separator,
-                        if d.decimal_comma { "comma" } else { "point" },
-                        d.line_ending,
-                        if d.bom { ", UTF-8 BOM" } else { "" },
-                        d.header_line,
-                        if d.unit_row { ", unit row" } else { "" },
-                    )?;
-                }
-                for title in &d.metadata.title {
-                    writeln!(f, "title:      {title}")?;
-                }
-                for (k, v) in &d.metadata.pairs {
-                    writeln!(f, "metadata:   {k}: {v}")?;
-                }
-                writeln!(
-                    f,
-                    "unit:       {}",
-                    d.unit.map_or("mixed or none (see markers)", Unit::as_str)
-                )?;
-            }
-            SourceFormat::Mcap(info) => {
-                writeln!(
-                    f,
-                    "mcap:       {} bytes, profile `{}`, written by `{}`",
-                    info.file_bytes, info.profile, info.library
-                )?;
-                writeln!(
-                    f,
-                    "layout:     {} chunk(s){}, {}, {}, {} message(s)",
-                    info.chunks,
-                    if info.compressions.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" ({})", info.compressions.join(", "))
-                    },
-                    if info.has_summary {
-                        "summary section"
-                    } else {
-                        "no summary section"
-                    },
-                    if info.indexed {
-                        "indexed"
-                    } else {
-                        "not indexed"
-                    },
-                    info.messages
-                )?;
-                writeln!(
-                    f,
-                    "schema:     {}",
-                    info.marker_schema.map_or("(none)", |s| s.name())
-                )?;
-                for c in &info.channels {
-                    writeln!(
-                        f,
-                        "channel:    {} `{}` schema `{}` ({}), {} message(s): {}",
-                        c.id,
-                        c.topic,
-                        c.schema,
-                        c.message_encoding,
-                        c.messages,
-                        c.skipped
-                            .as_ref()
-                            .map_or_else(|| "used".to_owned(), |why| format!("skipped: {why}"))
-                    )?;
-                }
-                if !info.metadata_records.is_empty() {
-                    writeln!(f, "records:    {}", info.metadata_records.join(", "))?;
-                }
-                if let Some(s) = &info.salvaged {
-                    writeln!(f, "SALVAGED:   {s}")?;
-                }
-            }
-            SourceFormat::Generated { generator } => {
-                writeln!(f, "generated:  by {generator}")?;
-            }
-        }
+        Ok(())
+    }
+
+    /// The `frames:`, `time:` and `rate:` lines.
+    fn write_frames(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
             "frames:     {} (frame {}..{}, {}), duration {}",
@@ -412,6 +349,12 @@ impl fmt::Display for InspectReport {
             (Some(r), Some(src)) => writeln!(f, "rate:       {r} Hz ({src})")?,
             _ => writeln!(f, "rate:       unknown")?,
         }
+        Ok(())
+    }
+
+    /// The `markers:` line and the table of markers (confidence columns only for formats
+    /// that have one).
+    fn write_markers(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "markers:    {} (head first)", self.markers.len())?;
         let width = self
             .markers
@@ -468,6 +411,11 @@ impl fmt::Display for InspectReport {
                 },
             )?;
         }
+        Ok(())
+    }
+
+    /// The `dropped:` and `untracked:` lines, when there are such points.
+    fn write_dropped(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if !self.dropped_points.is_empty() {
             writeln!(
                 f,
@@ -482,6 +430,12 @@ impl fmt::Display for InspectReport {
                 self.untracked_markers.join(", ")
             )?;
         }
+        Ok(())
+    }
+
+    /// The `glitches:` line: none (with the jump threshold), or the samples turned into
+    /// gaps and the marker swaps.
+    fn write_glitches(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
             "glitches:   {}",
@@ -503,13 +457,101 @@ impl fmt::Display for InspectReport {
                         .collect::<String>()
                 ),
             }
-        )?;
-        if !self.extras.is_empty() {
-            writeln!(f, "extras:     {}", self.extras.join(", "))?;
-        }
-        for w in &self.warnings {
-            writeln!(f, "warning:    {w}")?;
-        }
-        Ok(())
+        )
     }
+}
+
+/// The format lines of a text or HDF5 export: format, container, tracking or dialect,
+/// title and metadata lines, unit.
+fn write_table_format(f: &mut fmt::Formatter<'_>, d: &Dialect) -> fmt::Result {
+    writeln!(f, "format:     {}", d.format.name())?;
+    if d.format.is_hdf5() {
+        writeln!(f, "container:  HDF5")?;
+    } else if d.format == crate::TextFormat::Video {
+        writeln!(
+            f,
+            "tracking:   markers detected and linked in every frame (sidecar \
+             [tracking]); x, y in pixels, y down"
+        )?;
+    } else {
+        writeln!(
+            f,
+            "dialect:    {}, separator {}, decimal {}, {}{}, header at line {}{}",
+            d.encoding,
+            d.separator,
+            if d.decimal_comma { "comma" } else { "point" },
+            d.line_ending,
+            if d.bom { ", UTF-8 BOM" } else { "" },
+            d.header_line,
+            if d.unit_row { ", unit row" } else { "" },
+        )?;
+    }
+    for title in &d.metadata.title {
+        writeln!(f, "title:      {title}")?;
+    }
+    for (k, v) in &d.metadata.pairs {
+        writeln!(f, "metadata:   {k}: {v}")?;
+    }
+    writeln!(
+        f,
+        "unit:       {}",
+        d.unit.map_or("mixed or none (see markers)", Unit::as_str)
+    )
+}
+
+/// The lines of an MCAP file: size and writer, layout, marker schema, every channel,
+/// metadata records, salvage state.
+fn write_mcap_layout(f: &mut fmt::Formatter<'_>, info: &McapInfo) -> fmt::Result {
+    writeln!(
+        f,
+        "mcap:       {} bytes, profile `{}`, written by `{}`",
+        info.file_bytes, info.profile, info.library
+    )?;
+    writeln!(
+        f,
+        "layout:     {} chunk(s){}, {}, {}, {} message(s)",
+        info.chunks,
+        if info.compressions.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", info.compressions.join(", "))
+        },
+        if info.has_summary {
+            "summary section"
+        } else {
+            "no summary section"
+        },
+        if info.indexed {
+            "indexed"
+        } else {
+            "not indexed"
+        },
+        info.messages
+    )?;
+    writeln!(
+        f,
+        "schema:     {}",
+        info.marker_schema.map_or("(none)", |s| s.name())
+    )?;
+    for c in &info.channels {
+        writeln!(
+            f,
+            "channel:    {} `{}` schema `{}` ({}), {} message(s): {}",
+            c.id,
+            c.topic,
+            c.schema,
+            c.message_encoding,
+            c.messages,
+            c.skipped
+                .as_ref()
+                .map_or_else(|| "used".to_owned(), |why| format!("skipped: {why}"))
+        )?;
+    }
+    if !info.metadata_records.is_empty() {
+        writeln!(f, "records:    {}", info.metadata_records.join(", "))?;
+    }
+    if let Some(s) = &info.salvaged {
+        writeln!(f, "SALVAGED:   {s}")?;
+    }
+    Ok(())
 }

@@ -24,7 +24,8 @@ use std::path::Path;
 
 use crate::error::IngestError;
 use crate::tracker_text::{
-    CellAt, HeaderPoints, Slot, content_lines, decimal_cell, first_content_line, tracker_dialect,
+    HeaderPoints, PointColumns, Slot, check_row_width, content_lines, drop_empty_tail, field_value,
+    first_content_line, header_row, layout_error, pixel_point, tracker_dialect, tracker_export,
     unquote,
 };
 use crate::winanalyze::{
@@ -93,32 +94,49 @@ fn timecode_seconds(text: &str, decimal_comma: bool) -> Option<f64> {
         .then_some(if negative { -seconds } else { seconds })
 }
 
-/// Reads a Kinovea trajectory CSV already decoded to `text`.
+/// Reads a Kinovea trajectory CSV already decoded to `text`: the header's columns
+/// (`header_columns`, `marker_columns`), the data rows (`read_rows`), the `Time`
+/// column as seconds or frames (`time_or_frames`), then the export.
 pub fn read_kinovea(
     text: &str,
     path: &Path,
     encoding: crate::TextEncoding,
     bom: bool,
 ) -> Result<WinAnalyzeExport, IngestError> {
-    let layout = |line: usize, message: String| IngestError::TrackerLayout {
-        path: path.to_path_buf(),
-        line,
-        format: FORMAT,
-        message,
-    };
     let Some(sep) = header_separator(text) else {
         return Err(IngestError::Empty {
             path: path.to_path_buf(),
         });
     };
     let mut lines = content_lines(text);
-    let Some((header_line, header)) = lines.next() else {
-        return Err(IngestError::Empty {
-            path: path.to_path_buf(),
-        });
-    };
-    // The header through the CSV parser: object names may hold the separator or quotes.
-    let columns: Vec<String> = csv::ReaderBuilder::new()
+    let (header_line, header) = header_row(&mut lines, path)?;
+    let columns = header_columns(header, sep);
+    let markers = marker_columns(&columns, header_line, path)?;
+    let decimal_comma = sep.allows_decimal_comma();
+    let rows = read_rows(lines, &columns, &markers, sep, header_line, path)?;
+    let (time, frame) = time_or_frames(&rows.times, header_line, path)?;
+    let points = marker_points(&markers, rows.values);
+    let dialect = tracker_dialect(
+        text,
+        (encoding, bom),
+        (sep, decimal_comma),
+        Some(Unit::Px),
+        header_line,
+        columns,
+        vec![("Format".to_owned(), FORMAT.to_owned())],
+        TextFormat::Kinovea,
+    );
+    Ok(WinAnalyzeExport {
+        time,
+        frame,
+        ..tracker_export(dialect, points, rows.row_lines)
+    })
+}
+
+/// The header's cells, trimmed: through the CSV parser, since object names may hold the
+/// separator or quotes.
+fn header_columns(header: &str, sep: Separator) -> Vec<String> {
+    csv::ReaderBuilder::new()
         .has_headers(false)
         .delimiter(sep.byte())
         .from_reader(header.as_bytes())
@@ -126,7 +144,16 @@ pub fn read_kinovea(
         .next()
         .and_then(Result::ok)
         .map(|r| r.iter().map(|c| c.trim().to_owned()).collect())
-        .unwrap_or_default();
+        .unwrap_or_default()
+}
+
+/// The X and Y column of each (object, point) in order of first appearance (an empty last
+/// column skipped); any other column, a duplicate or a point without X or Y is an error.
+fn marker_columns(
+    columns: &[String],
+    header_line: usize,
+    path: &Path,
+) -> Result<Vec<PointColumns<(String, String)>>, IngestError> {
     // Keyed by (object, point).
     let mut markers: HeaderPoints<(String, String)> = HeaderPoints::new();
     for (c, name) in columns.iter().enumerate().skip(1) {
@@ -134,8 +161,10 @@ pub fn read_kinovea(
             continue;
         }
         let Some((object, point, axis)) = coordinate_column(name) else {
-            return Err(layout(
+            return Err(layout_error(
+                path,
                 header_line,
+                FORMAT,
                 format!(
                     "field {}: expected `<object>/<point>/X` or `.../Y`, found `{name}`",
                     c + 1
@@ -144,22 +173,48 @@ pub fn read_kinovea(
         };
         let slot = if axis == 'X' { Slot::X } else { Slot::Y };
         if !markers.put((object.to_owned(), point.to_owned()), slot, c) {
-            return Err(layout(
+            return Err(layout_error(
+                path,
                 header_line,
+                FORMAT,
                 format!("field {}: a second `{name}` column", c + 1),
             ));
         }
     }
     if let Some(((object, point), missing)) = markers.incomplete() {
-        return Err(layout(
+        return Err(layout_error(
+            path,
             header_line,
+            FORMAT,
             format!(
                 "`{object}/{point}` has no {} column; expected an X and a Y column per point",
                 missing.letter()
             ),
         ));
     }
-    let markers = markers.0;
+    Ok(markers.0)
+}
+
+/// The values of the data rows.
+struct Rows {
+    /// The `Time` cell of every row, in seconds or as written (a frame count).
+    times: Vec<f64>,
+    /// Per header column, its value per row (empty for columns that are not read).
+    values: Vec<Vec<Option<f64>>>,
+    /// 1-based file line of every row.
+    row_lines: Vec<usize>,
+}
+
+/// Reads every data row (empty cells past the header's width dropped): its time and each
+/// marker's X and Y; a row of another width or a bad cell is an error.
+fn read_rows<'t>(
+    lines: impl Iterator<Item = (usize, &'t str)>,
+    columns: &[String],
+    markers: &[PointColumns<(String, String)>],
+    sep: Separator,
+    header_line: usize,
+    path: &Path,
+) -> Result<Rows, IngestError> {
     let decimal_comma = sep.allows_decimal_comma();
     let width = columns.len();
     let mut times: Vec<f64> = Vec::new();
@@ -169,97 +224,74 @@ pub fn read_kinovea(
     for (line, row) in lines {
         fields.clear();
         fields.extend(row.split(char::from(sep.byte())).map(unquote));
-        if fields.len() > width && fields[width..].iter().all(|f| f.is_empty()) {
-            fields.truncate(width);
-        }
-        if fields.len() != width {
-            return Err(IngestError::RowLength {
-                path: path.to_path_buf(),
-                line,
-                found: fields.len(),
-                expected: width,
-                header_line,
-            });
-        }
-        let time = if fields[0].contains(':') {
-            timecode_seconds(fields[0], decimal_comma)
-        } else {
-            let at = CellAt {
-                path,
-                line,
-                fields: &fields,
-                field: 0,
-                header: ("Time", ""),
-            };
-            decimal_cell(fields[0], decimal_comma, &at).ok().flatten()
-        };
-        let Some(time) = time else {
-            return Err(IngestError::InvalidCell {
-                path: path.to_path_buf(),
-                line,
-                column: 1,
-                field: 1,
-                header: "Time".into(),
-                text: fields[0].to_owned(),
-                expected: "a time in seconds or a time code `[h:][mm:]ss.xx`".into(),
-            });
-        };
-        times.push(time);
-        for m in &markers {
+        drop_empty_tail(&mut fields, width);
+        check_row_width(&fields, width, line, header_line, path)?;
+        times.push(row_time(&fields, decimal_comma, line, path)?);
+        for m in markers {
             for c in [m.x, m.y].into_iter().flatten() {
-                let at = CellAt {
+                values[c].push(field_value(
                     path,
                     line,
-                    fields: &fields,
-                    field: c,
-                    header: (&columns[c], ""),
-                };
-                values[c].push(decimal_cell(fields[c], decimal_comma, &at)?);
+                    &fields,
+                    c,
+                    &columns[c],
+                    decimal_comma,
+                )?);
             }
         }
         row_lines.push(line);
     }
-    let (time, frame) = time_or_frames(&times, header_line, &layout)?;
+    Ok(Rows {
+        times,
+        values,
+        row_lines,
+    })
+}
 
+/// The `Time` cell (the first of `fields`, at `line`): a time code or a number; anything
+/// else, or a gap, is an error.
+fn row_time(
+    fields: &[&str],
+    decimal_comma: bool,
+    line: usize,
+    path: &Path,
+) -> Result<f64, IngestError> {
+    let time = if fields[0].contains(':') {
+        timecode_seconds(fields[0], decimal_comma)
+    } else {
+        field_value(path, line, fields, 0, "Time", decimal_comma)
+            .ok()
+            .flatten()
+    };
+    time.ok_or_else(|| IngestError::InvalidCell {
+        path: path.to_path_buf(),
+        line,
+        column: 1,
+        field: 1,
+        header: "Time".into(),
+        text: fields[0].to_owned(),
+        expected: "a time in seconds or a time code `[h:][mm:]ss.xx`".into(),
+    })
+}
+
+/// Every marker as a point (named after its object when the object has one point,
+/// `<object>/<point>` otherwise), its X and Y values moved out of `values`.
+fn marker_points(
+    markers: &[PointColumns<(String, String)>],
+    mut values: Vec<Vec<Option<f64>>>,
+) -> Vec<PointTrack> {
     let single_point = |object: &str| markers.iter().filter(|m| m.key.0 == object).count() == 1;
-    let points: Vec<PointTrack> = markers
+    markers
         .iter()
-        .map(|m| PointTrack {
-            name: if single_point(&m.key.0) {
+        .map(|m| {
+            let name = if single_point(&m.key.0) {
                 m.key.0.clone()
             } else {
                 format!("{}/{}", m.key.0, m.key.1)
-            },
-            unit: Some(Unit::Px),
-            x: m.x
-                .map(|c| std::mem::take(&mut values[c]))
-                .unwrap_or_default(),
-            y: m.y
-                .map(|c| std::mem::take(&mut values[c]))
-                .unwrap_or_default(),
-            confidence: None,
-            individual: None,
-            camera: None,
+            };
+            pixel_point(name, m, &mut values)
         })
-        .collect();
-    Ok(WinAnalyzeExport {
-        dialect: tracker_dialect(
-            text,
-            (encoding, bom),
-            (sep, decimal_comma),
-            Some(Unit::Px),
-            header_line,
-            columns,
-            vec![("Format".to_owned(), FORMAT.to_owned())],
-            TextFormat::Kinovea,
-        ),
-        time,
-        frame,
-        points,
-        extras: Vec::new(),
-        row_lines,
-        warnings: Vec::new(),
-    })
+        .collect()
 }
 
 /// The `Time` column as seconds, or as frame numbers when it counts frames (whole numbers
@@ -268,7 +300,7 @@ pub fn read_kinovea(
 fn time_or_frames(
     times: &[f64],
     header_line: usize,
-    layout: &dyn Fn(usize, String) -> IngestError,
+    path: &Path,
 ) -> Result<(Option<TimeColumn>, Option<Vec<u32>>), IngestError> {
     let whole = times
         .iter()
@@ -282,8 +314,10 @@ fn time_or_frames(
     if let Some(step) = crate::load::median(&mut steps)
         && step > 0.5
     {
-        return Err(layout(
+        return Err(layout_error(
+            path,
             header_line,
+            FORMAT,
             format!(
                 "the Time column steps by {step} per frame (median), which is not seconds of \
                  video: it is in another of Kinovea's time units (total milliseconds or \

@@ -280,10 +280,38 @@ impl TrialMeta {
 
     /// Checks ranges and consistency; `path` names the sidecar in errors.
     pub fn validate(&self, path: &Path) -> Result<(), IngestError> {
-        let bad = |field: &str, expected: &str| IngestError::Sidecar {
-            path: path.to_path_buf(),
-            message: format!("`{field}`: expected {expected}"),
-        };
+        self.check_trial_id(path)?;
+        self.robot.check(path)?;
+        if let Some(rate) = self.frame_rate_hz
+            && !positive(rate)
+        {
+            return Err(bad(path, "frame_rate_hz", "a positive frame rate in Hz"));
+        }
+        self.tracking.check(path)?;
+        self.calibration.check_scale(path)?;
+        if let Some(cut) = self.min_confidence
+            && !(cut.is_finite() && cut >= 0.0)
+        {
+            return Err(bad(
+                path,
+                "min_confidence",
+                "a confidence >= 0 (0 keeps every sample)",
+            ));
+        }
+        if self.camera == Some(0) {
+            return Err(bad(
+                path,
+                "camera",
+                "a camera number, 1 or more (DLTdv counts from 1)",
+            ));
+        }
+        self.calibration.check_axes(path)?;
+        self.check_markers(path)?;
+        self.check_marker_actuators(path)
+    }
+
+    /// The trial id must be usable as a folder name.
+    fn check_trial_id(&self, path: &Path) -> Result<(), IngestError> {
         // Not deferred to the merge of layers (the message does not start with a backquote):
         // the layer that set the id is the one to name.
         if let Some(id) = &self.trial_id
@@ -297,46 +325,113 @@ impl TrialMeta {
                 ),
             });
         }
-        let r = &self.robot;
-        let positive = |v: f64| v.is_finite() && v > 0.0;
+        Ok(())
+    }
+
+    /// `markers`: at least 3, each name once.
+    fn check_markers(&self, path: &Path) -> Result<(), IngestError> {
+        if let Some(markers) = &self.markers {
+            if markers.len() < 3 {
+                return Err(bad(path, "markers", "at least 3 marker names"));
+            }
+            let mut seen = std::collections::HashSet::new();
+            for name in markers {
+                if !seen.insert(name) {
+                    return Err(bad(
+                        path,
+                        "markers",
+                        &format!("unique names, but `{name}` appears twice"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `marker_actuators`: one per marker, below `robot.n_actuators`, strictly increasing.
+    fn check_marker_actuators(&self, path: &Path) -> Result<(), IngestError> {
+        if let Some(actuators) = &self.marker_actuators {
+            if let Some(markers) = &self.markers
+                && markers.len() != actuators.len()
+            {
+                return Err(bad(
+                    path,
+                    "marker_actuators",
+                    "one actuator index per entry of `markers`",
+                ));
+            }
+            if actuators.iter().any(|&a| a >= self.robot.n_actuators) {
+                return Err(bad(
+                    path,
+                    "marker_actuators",
+                    "indices below robot.n_actuators",
+                ));
+            }
+            if actuators.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(bad(
+                    path,
+                    "marker_actuators",
+                    "strictly increasing indices (head to tail)",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl RobotMeta {
+    /// The `[robot]` table: positive lengths and speed, at least 2 actuators and 1 wave,
+    /// a braid angle in (0, 180) degrees, a cable stroke shorter than the circumference,
+    /// one cam revolution per wave.
+    fn check(&self, path: &Path) -> Result<(), IngestError> {
+        let r = self;
         if !positive(r.rest_length_m) {
-            return Err(bad("robot.rest_length_m", "a positive length in metres"));
+            return Err(bad(
+                path,
+                "robot.rest_length_m",
+                "a positive length in metres",
+            ));
         }
         if r.n_actuators < 2 {
-            return Err(bad("robot.n_actuators", "at least 2 actuators"));
+            return Err(bad(path, "robot.n_actuators", "at least 2 actuators"));
         }
         if r.n_waves == 0 {
-            return Err(bad("robot.n_waves", "at least 1 wave"));
+            return Err(bad(path, "robot.n_waves", "at least 1 wave"));
         }
         if !positive(r.outer_diameter_m) {
             return Err(bad(
+                path,
                 "robot.outer_diameter_m",
                 "a positive diameter in metres",
             ));
         }
         if !(r.braid_start_angle_deg > 0.0 && r.braid_start_angle_deg < 180.0) {
             return Err(bad(
+                path,
                 "robot.braid_start_angle_deg",
                 "an angle in (0, 180) degrees",
             ));
         }
         if !positive(r.cam_radius_m) || !positive(r.crank_arm_m) {
             return Err(bad(
+                path,
                 "robot.cam_radius_m / robot.crank_arm_m",
                 "positive lengths in metres",
             ));
         }
         if 4.0 * r.crank_arm_m >= std::f64::consts::PI * r.outer_diameter_m {
             return Err(bad(
+                path,
                 "robot.crank_arm_m",
                 "a cable stroke 4*b shorter than the circumference pi*outer_diameter_m",
             ));
         }
         if !positive(r.motor_rpm) {
-            return Err(bad("robot.motor_rpm", "a positive speed in rpm"));
+            return Err(bad(path, "robot.motor_rpm", "a positive speed in rpm"));
         }
         if (r.cam_revolutions_per_wave_passage - r.n_waves as f64).abs() > 1e-9 {
             return Err(bad(
+                path,
                 "robot.cam_revolutions_per_wave_passage",
                 "the same number as robot.n_waves (one cam revolution moves the wave one wavelength)",
             ));
@@ -345,16 +440,20 @@ impl TrialMeta {
             && !positive(len)
         {
             return Err(bad(
+                path,
                 "robot.segment_rest_length_m",
                 "a positive length in metres",
             ));
         }
-        if let Some(rate) = self.frame_rate_hz
-            && !positive(rate)
-        {
-            return Err(bad("frame_rate_hz", "a positive frame rate in Hz"));
-        }
-        let t = &self.tracking;
+        Ok(())
+    }
+}
+
+impl TrackingMeta {
+    /// The `[tracking]` table: detection parameters, region of interest, marker count,
+    /// search radius, background frames.
+    fn check(&self, path: &Path) -> Result<(), IngestError> {
+        let t = self;
         if let Err(message) = t.detect_params().validate() {
             return Err(IngestError::Sidecar {
                 path: path.to_path_buf(),
@@ -365,29 +464,40 @@ impl TrialMeta {
             && (x1 <= x0 || y1 <= y0)
         {
             return Err(bad(
+                path,
                 "tracking.roi_px",
                 "[x0, y0, x1, y1] with x1 > x0 and y1 > y0, pixels",
             ));
         }
         if t.n_markers.is_some_and(|n| !(2..=256).contains(&n)) {
-            return Err(bad("tracking.n_markers", "2 to 256 markers"));
+            return Err(bad(path, "tracking.n_markers", "2 to 256 markers"));
         }
         if let Some(r) = t.search_radius_px
             && !positive(r)
         {
             return Err(bad(
+                path,
                 "tracking.search_radius_px",
                 "a positive distance in pixels",
             ));
         }
         if !(3..=200).contains(&t.background_frames) {
-            return Err(bad("tracking.background_frames", "3 to 200 frames"));
+            return Err(bad(path, "tracking.background_frames", "3 to 200 frames"));
         }
-        let c = &self.calibration;
+        Ok(())
+    }
+}
+
+impl Calibration {
+    /// The scale: a positive `metres_per_unit`, or a ruler (two distinct points and a
+    /// positive distance), not both.
+    fn check_scale(&self, path: &Path) -> Result<(), IngestError> {
+        let c = self;
         if let Some(scale) = c.metres_per_unit
             && !positive(scale)
         {
             return Err(bad(
+                path,
                 "calibration.metres_per_unit",
                 "a positive scale in metres per unit",
             ));
@@ -397,18 +507,21 @@ impl TrialMeta {
             (Some([[x1, y1], [x2, y2]]), Some(d)) => {
                 if ![x1, y1, x2, y2].iter().all(|v| v.is_finite()) || (x1, y1) == (x2, y2) {
                     return Err(bad(
+                        path,
                         "calibration.scale_points_px",
                         "two distinct points [[x1, y1], [x2, y2]] in pixels",
                     ));
                 }
                 if !positive(d) {
                     return Err(bad(
+                        path,
                         "calibration.scale_distance_m",
                         "a positive distance in metres",
                     ));
                 }
                 if c.metres_per_unit.is_some() {
                     return Err(bad(
+                        path,
                         "calibration.scale_points_px",
                         "either a ruler scale or `metres_per_unit`, not both",
                     ));
@@ -416,65 +529,42 @@ impl TrialMeta {
             }
             _ => {
                 return Err(bad(
+                    path,
                     "calibration.scale_points_px / scale_distance_m",
                     "both (two ruler points in pixels and their distance in metres) or neither",
                 ));
             }
         }
-        if let Some(cut) = self.min_confidence
-            && !(cut.is_finite() && cut >= 0.0)
-        {
-            return Err(bad(
-                "min_confidence",
-                "a confidence >= 0 (0 keeps every sample)",
-            ));
-        }
-        if self.camera == Some(0) {
-            return Err(bad(
-                "camera",
-                "a camera number, 1 or more (DLTdv counts from 1)",
-            ));
-        }
+        Ok(())
+    }
+
+    /// The axes: `y_sign` 1 or -1, a finite origin.
+    fn check_axes(&self, path: &Path) -> Result<(), IngestError> {
+        let c = self;
         if c.y_sign != 1.0 && c.y_sign != -1.0 {
-            return Err(bad("calibration.y_sign", "1 or -1"));
+            return Err(bad(path, "calibration.y_sign", "1 or -1"));
         }
         if !c.origin_x.is_finite() || !c.origin_y.is_finite() {
-            return Err(bad("calibration.origin_x / origin_y", "finite numbers"));
-        }
-        if let Some(markers) = &self.markers {
-            if markers.len() < 3 {
-                return Err(bad("markers", "at least 3 marker names"));
-            }
-            let mut seen = std::collections::HashSet::new();
-            for name in markers {
-                if !seen.insert(name) {
-                    return Err(bad(
-                        "markers",
-                        &format!("unique names, but `{name}` appears twice"),
-                    ));
-                }
-            }
-        }
-        if let Some(actuators) = &self.marker_actuators {
-            if let Some(markers) = &self.markers
-                && markers.len() != actuators.len()
-            {
-                return Err(bad(
-                    "marker_actuators",
-                    "one actuator index per entry of `markers`",
-                ));
-            }
-            if actuators.iter().any(|&a| a >= r.n_actuators) {
-                return Err(bad("marker_actuators", "indices below robot.n_actuators"));
-            }
-            if actuators.windows(2).any(|w| w[1] <= w[0]) {
-                return Err(bad(
-                    "marker_actuators",
-                    "strictly increasing indices (head to tail)",
-                ));
-            }
+            return Err(bad(
+                path,
+                "calibration.origin_x / origin_y",
+                "finite numbers",
+            ));
         }
         Ok(())
+    }
+}
+
+/// A finite number above zero.
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+/// A sidecar error on `field`: `` `field`: expected <expected> ``.
+fn bad(path: &Path, field: &str, expected: &str) -> IngestError {
+    IngestError::Sidecar {
+        path: path.to_path_buf(),
+        message: format!("`{field}`: expected {expected}"),
     }
 }
 

@@ -16,10 +16,14 @@
 //! calibrated in another unit, then `calibration.metres_per_unit` says which), y up. Frames
 //! are the 0-based data rows; an empty cell is a frame where the track has no position.
 
+use std::iter::Peekable;
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::tracker_text::{CellAt, content_lines, decimal_cell, split_cells, tracker_dialect};
+use crate::tracker_text::{
+    content_lines, field_value, header_row, layout_error, owned_cells, row_length_error,
+    split_cells, tracker_dialect, tracker_export,
+};
 use crate::winanalyze::WinAnalyzeExport;
 use crate::winanalyze::{PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit};
 
@@ -86,174 +90,39 @@ struct TrackColumns {
     y: usize,
 }
 
-/// Reads a Tracker data export already decoded to `text`.
+/// Reads a Tracker data export already decoded to `text`: the track-name and column rows
+/// (`header_rows`, `track_columns`), the data rows (`read_rows`), then the export.
 pub fn read_tracker(
     text: &str,
     path: &Path,
     encoding: crate::TextEncoding,
     bom: bool,
 ) -> Result<WinAnalyzeExport, IngestError> {
-    let layout = |line: usize, message: String| IngestError::TrackerLayout {
-        path: path.to_path_buf(),
-        line,
-        format: FORMAT,
-        message,
-    };
     let mut rows = content_lines(text).peekable();
-    let mut multi = false;
-    if rows.peek().is_some_and(|(_, l)| l.trim() == MULTI) {
-        multi = true;
-        rows.next();
-    }
-    let Some((names_line, names_row)) = rows.next() else {
-        return Err(IngestError::Empty {
-            path: path.to_path_buf(),
-        });
-    };
-    let Some((header_line, column_row)) = rows.next() else {
-        return Err(layout(
-            names_line,
-            "the file ends after the track-name row; expected a column row `t x y ...` \
-             and data rows"
-                .to_owned(),
-        ));
-    };
-    if !is_column_row(column_row) {
-        return Err(layout(
-            header_line,
-            format!(
-                "expected the column row `t`, `x`, `y`, ... under the track names, found `{}`",
-                column_row.chars().take(60).collect::<String>()
-            ),
-        ));
-    }
+    let HeaderRows {
+        multi,
+        names: (names_line, names_row),
+        columns: (header_line, column_row),
+    } = header_rows(&mut rows, path)?;
     let sep = separator_of(column_row);
     let mut columns: Vec<&str> = cells(column_row, sep).collect();
     while columns.last().is_some_and(|c| c.is_empty()) {
         columns.pop();
     }
-    let names: Vec<&str> = cells(names_row, sep).collect();
-    let starts: Vec<(usize, &str)> = names
-        .iter()
-        .enumerate()
-        .filter(|(c, n)| !n.is_empty() && *c < columns.len())
-        .map(|(c, n)| (c, *n))
-        .collect();
-    if starts.is_empty() {
-        return Err(layout(
-            names_line,
-            "no track name; expected the name of each track over its columns".to_owned(),
-        ));
-    }
-    let mut tracks: Vec<TrackColumns> = Vec::with_capacity(starts.len());
-    for (k, &(start, name)) in starts.iter().enumerate() {
-        let end = starts.get(k + 1).map_or(columns.len(), |s| s.0);
-        let find = |axis: &str| (start..end).find(|&c| columns[c].eq_ignore_ascii_case(axis));
-        let (Some(x), Some(y)) = (find("x"), find("y")) else {
-            return Err(layout(
-                header_line,
-                format!(
-                    "track `{name}` (fields {}-{end}) has no {} column; expected `x` and `y` \
-                     under each track name",
-                    start + 1,
-                    if find("x").is_none() { "`x`" } else { "`y`" }
-                ),
-            ));
-        };
-        if tracks.iter().any(|t| t.name == name) {
-            return Err(layout(
-                names_line,
-                format!("a second track named `{name}`; expected unique track names"),
-            ));
-        }
-        tracks.push(TrackColumns {
-            name: name.to_owned(),
-            x,
-            y,
-        });
-    }
+    let tracks = track_columns(&columns, (names_line, names_row), header_line, sep, path)?;
     let time_column = columns.iter().position(|c| *c == "t");
-    let body_start = text
-        .split('\n')
-        .take(header_line)
-        .map(|l| l.len() + 1)
-        .sum::<usize>()
-        .min(text.len());
-    let decimal_comma = sep != Separator::Comma && text[body_start..].contains(',');
-    let last_used = tracks
-        .iter()
-        .flat_map(|t| [t.x, t.y])
-        .chain(time_column)
-        .max()
-        .unwrap_or(0);
+    let decimal_comma = sep != Separator::Comma && body(text, header_line).contains(',');
+    let values = read_rows(
+        rows,
+        &tracks,
+        time_column,
+        (sep, decimal_comma),
+        columns.len(),
+        header_line,
+        path,
+    )?;
 
-    let mut time: Vec<f64> = Vec::new();
-    let mut x: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
-    let mut y: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
-    let mut row_lines = Vec::new();
-    let mut fields: Vec<&str> = Vec::with_capacity(columns.len() + 1);
-    for (line, row) in rows {
-        fields.clear();
-        split_cells(row, sep.byte(), &mut fields);
-        if fields.len() <= last_used {
-            return Err(IngestError::RowLength {
-                path: path.to_path_buf(),
-                line,
-                found: fields.len(),
-                expected: columns.len(),
-                header_line,
-            });
-        }
-        let at = |field: usize, header: &'static str| CellAt {
-            path,
-            line,
-            fields: &fields,
-            field,
-            header: (header, ""),
-        };
-        if let Some(c) = time_column {
-            match decimal_cell(fields[c], decimal_comma, &at(c, "t"))? {
-                Some(t) => time.push(t),
-                None => {
-                    return Err(IngestError::InvalidCell {
-                        path: path.to_path_buf(),
-                        line,
-                        column: 1 + fields[..c].iter().map(|f| f.len() + 1).sum::<usize>(),
-                        field: c + 1,
-                        header: "t".into(),
-                        text: fields[c].to_owned(),
-                        expected: "the time of the frame in seconds".into(),
-                    });
-                }
-            }
-        }
-        for (k, track) in tracks.iter().enumerate() {
-            x[k].push(decimal_cell(
-                fields[track.x],
-                decimal_comma,
-                &at(track.x, "x"),
-            )?);
-            y[k].push(decimal_cell(
-                fields[track.y],
-                decimal_comma,
-                &at(track.y, "y"),
-            )?);
-        }
-        row_lines.push(line);
-    }
-    let points: Vec<PointTrack> = tracks
-        .iter()
-        .zip(x.into_iter().zip(y))
-        .map(|(t, (x, y))| PointTrack {
-            name: t.name.clone(),
-            unit: Some(Unit::M),
-            x,
-            y,
-            confidence: None,
-            individual: None,
-            camera: None,
-        })
-        .collect();
+    let points = track_points(&tracks, values.x, values.y);
     let mut pairs = vec![("Format".to_owned(), FORMAT.to_owned())];
     pairs.push((
         "Tracks".to_owned(),
@@ -269,26 +138,239 @@ pub fn read_tracker(
             "several tracks without Tracker's `#multi:` line; read by their names".to_owned(),
         );
     }
+    let dialect = tracker_dialect(
+        text,
+        (encoding, bom),
+        (sep, decimal_comma),
+        Some(Unit::M),
+        header_line,
+        owned_cells(&columns),
+        pairs,
+        TextFormat::Tracker,
+    );
     Ok(WinAnalyzeExport {
-        dialect: tracker_dialect(
-            text,
-            (encoding, bom),
-            (sep, decimal_comma),
-            Some(Unit::M),
-            header_line,
-            columns.iter().map(|c| (*c).to_owned()).collect(),
-            pairs,
-            TextFormat::Tracker,
-        ),
         time: time_column.map(|_| TimeColumn {
             unit: TimeUnit::S,
-            values: time,
+            values: values.time,
         }),
-        frame: None,
-        points,
-        extras: Vec::new(),
-        row_lines,
         warnings,
+        ..tracker_export(dialect, points, values.row_lines)
+    })
+}
+
+/// The rows above the data rows.
+struct HeaderRows<'t> {
+    /// Whether the file starts with Tracker's `#multi:` line.
+    multi: bool,
+    /// The track-name row and its line.
+    names: (usize, &'t str),
+    /// The column row (`t`, `x`, `y`, ...) and its line.
+    columns: (usize, &'t str),
+}
+
+/// Takes the optional `#multi:` line, the track-name row and the column row off `rows`; a
+/// file that ends before the column row, or whose column row is not one, is an error.
+fn header_rows<'t>(
+    rows: &mut Peekable<impl Iterator<Item = (usize, &'t str)>>,
+    path: &Path,
+) -> Result<HeaderRows<'t>, IngestError> {
+    let mut multi = false;
+    if rows.peek().is_some_and(|(_, l)| l.trim() == MULTI) {
+        multi = true;
+        rows.next();
+    }
+    let (names_line, names_row) = header_row(rows, path)?;
+    let Some((header_line, column_row)) = rows.next() else {
+        return Err(layout_error(
+            path,
+            names_line,
+            FORMAT,
+            "the file ends after the track-name row; expected a column row `t x y ...` \
+             and data rows"
+                .to_owned(),
+        ));
+    };
+    if !is_column_row(column_row) {
+        return Err(layout_error(
+            path,
+            header_line,
+            FORMAT,
+            format!(
+                "expected the column row `t`, `x`, `y`, ... under the track names, found `{}`",
+                column_row.chars().take(60).collect::<String>()
+            ),
+        ));
+    }
+    Ok(HeaderRows {
+        multi,
+        names: (names_line, names_row),
+        columns: (header_line, column_row),
+    })
+}
+
+/// Every track as a point in metres, with its x and y values.
+fn track_points(
+    tracks: &[TrackColumns],
+    x: Vec<Vec<Option<f64>>>,
+    y: Vec<Vec<Option<f64>>>,
+) -> Vec<PointTrack> {
+    tracks
+        .iter()
+        .zip(x.into_iter().zip(y))
+        .map(|(t, (x, y))| PointTrack::new(t.name.clone(), Some(Unit::M), x, y))
+        .collect()
+}
+
+/// The text after the column row (line `header_line`), where the data rows are.
+fn body(text: &str, header_line: usize) -> &str {
+    let body_start = text
+        .split('\n')
+        .take(header_line)
+        .map(|l| l.len() + 1)
+        .sum::<usize>()
+        .min(text.len());
+    &text[body_start..]
+}
+
+/// Every track's `x` and `y` column: each name of the track-name row (`names`: its line
+/// and text) starts a track whose columns run to the next name; a track without `x` or
+/// `y`, or a second track of one name, is an error.
+fn track_columns(
+    columns: &[&str],
+    (names_line, names_row): (usize, &str),
+    header_line: usize,
+    sep: Separator,
+    path: &Path,
+) -> Result<Vec<TrackColumns>, IngestError> {
+    let names: Vec<&str> = cells(names_row, sep).collect();
+    let starts: Vec<(usize, &str)> = names
+        .iter()
+        .enumerate()
+        .filter(|(c, n)| !n.is_empty() && *c < columns.len())
+        .map(|(c, n)| (c, *n))
+        .collect();
+    if starts.is_empty() {
+        return Err(layout_error(
+            path,
+            names_line,
+            FORMAT,
+            "no track name; expected the name of each track over its columns".to_owned(),
+        ));
+    }
+    let mut tracks: Vec<TrackColumns> = Vec::with_capacity(starts.len());
+    for (k, &(start, name)) in starts.iter().enumerate() {
+        let end = starts.get(k + 1).map_or(columns.len(), |s| s.0);
+        let find = |axis: &str| (start..end).find(|&c| columns[c].eq_ignore_ascii_case(axis));
+        let (Some(x), Some(y)) = (find("x"), find("y")) else {
+            return Err(layout_error(
+                path,
+                header_line,
+                FORMAT,
+                format!(
+                    "track `{name}` (fields {}-{end}) has no {} column; expected `x` and `y` \
+                     under each track name",
+                    start + 1,
+                    if find("x").is_none() { "`x`" } else { "`y`" }
+                ),
+            ));
+        };
+        if tracks.iter().any(|t| t.name == name) {
+            return Err(layout_error(
+                path,
+                names_line,
+                FORMAT,
+                format!("a second track named `{name}`; expected unique track names"),
+            ));
+        }
+        tracks.push(TrackColumns {
+            name: name.to_owned(),
+            x,
+            y,
+        });
+    }
+    Ok(tracks)
+}
+
+/// The values of the data rows.
+struct Values {
+    /// The `t` column (empty without one).
+    time: Vec<f64>,
+    /// Per track, x and y per row.
+    x: Vec<Vec<Option<f64>>>,
+    y: Vec<Vec<Option<f64>>>,
+    /// 1-based file line of every row.
+    row_lines: Vec<usize>,
+}
+
+/// Reads every data row: the time (a number, not a gap) and each track's x and y; a row
+/// too short for the columns read is an error (`width`: the column row's fields).
+fn read_rows<'t>(
+    rows: impl Iterator<Item = (usize, &'t str)>,
+    tracks: &[TrackColumns],
+    time_column: Option<usize>,
+    (sep, decimal_comma): (Separator, bool),
+    width: usize,
+    header_line: usize,
+    path: &Path,
+) -> Result<Values, IngestError> {
+    let last_used = tracks
+        .iter()
+        .flat_map(|t| [t.x, t.y])
+        .chain(time_column)
+        .max()
+        .unwrap_or(0);
+    let mut time: Vec<f64> = Vec::new();
+    let mut x: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
+    let mut y: Vec<Vec<Option<f64>>> = vec![Vec::new(); tracks.len()];
+    let mut row_lines = Vec::new();
+    let mut fields: Vec<&str> = Vec::with_capacity(width + 1);
+    for (line, row) in rows {
+        fields.clear();
+        split_cells(row, sep.byte(), &mut fields);
+        if fields.len() <= last_used {
+            return Err(row_length_error(&fields, width, line, header_line, path));
+        }
+        if let Some(c) = time_column {
+            match field_value(path, line, &fields, c, "t", decimal_comma)? {
+                Some(t) => time.push(t),
+                None => {
+                    return Err(IngestError::InvalidCell {
+                        path: path.to_path_buf(),
+                        line,
+                        column: 1 + fields[..c].iter().map(|f| f.len() + 1).sum::<usize>(),
+                        field: c + 1,
+                        header: "t".into(),
+                        text: fields[c].to_owned(),
+                        expected: "the time of the frame in seconds".into(),
+                    });
+                }
+            }
+        }
+        for (k, track) in tracks.iter().enumerate() {
+            x[k].push(field_value(
+                path,
+                line,
+                &fields,
+                track.x,
+                "x",
+                decimal_comma,
+            )?);
+            y[k].push(field_value(
+                path,
+                line,
+                &fields,
+                track.y,
+                "y",
+                decimal_comma,
+            )?);
+        }
+        row_lines.push(line);
+    }
+    Ok(Values {
+        time,
+        x,
+        y,
+        row_lines,
     })
 }
 

@@ -199,135 +199,34 @@ pub fn unpickle(input: &str) -> Result<Value, String> {
         let at = pos;
         pos += 1;
         let op = char::from(op);
-        // The newline-terminated argument of a text opcode.
-        let mut arg = || -> Result<&str, String> {
-            let rest = input.get(pos..).unwrap_or("");
-            let end = rest
-                .find('\n')
-                .ok_or_else(|| format!("opcode `{op}` at byte {at}: argument has no newline"))?;
-            let a = rest.get(..end).unwrap_or("");
-            pos += end + 1;
-            Ok(a)
-        };
         let fail = |msg: String| format!("opcode `{}` at byte {at}: {msg}", op.escape_default());
         match op {
-            '(' => {
-                if m.marks >= MAX_DEPTH {
-                    return Err(fail(format!("nested deeper than {MAX_DEPTH} levels")));
-                }
-                m.marks += 1;
-                m.stack.push(Slot::Mark);
-            }
-            'l' => {
-                let items = m.pop_to_mark(op).map_err(fail)?;
-                m.push_node(Node::List(items)).map_err(fail)?;
-            }
-            't' => {
-                let items = m.pop_to_mark(op).map_err(fail)?;
-                m.push_node(Node::Tuple(items)).map_err(fail)?;
-            }
+            '(' => m.mark().map_err(fail)?,
+            'l' | 't' | 'd' => m.close_container(op).map_err(fail)?,
             ')' => m.push_node(Node::Tuple(Vec::new())).map_err(fail)?,
-            'd' => {
-                let items = m.pop_to_mark(op).map_err(fail)?;
-                if items.len() % 2 != 0 {
-                    return Err(fail(
-                        "a dict needs key/value pairs; found an odd count".into(),
-                    ));
-                }
-                let pairs = items
-                    .chunks_exact(2)
-                    .filter_map(|p| match p {
-                        [k, v] => Some((*k, *v)),
-                        _ => None,
-                    })
-                    .collect();
-                m.push_node(Node::Dict(pairs)).map_err(fail)?;
-            }
-            'a' => {
-                let v = m.pop_obj(op).map_err(fail)?;
-                let list = m.top(op).map_err(fail)?;
-                match m.nodes.get_mut(list) {
-                    Some(Node::List(items)) => items.push(v),
-                    _ => return Err(fail("APPEND onto something that is not a list".into())),
-                }
-            }
-            's' => {
-                let v = m.pop_obj(op).map_err(fail)?;
-                let k = m.pop_obj(op).map_err(fail)?;
-                let dict = m.top(op).map_err(fail)?;
-                match m.nodes.get_mut(dict) {
-                    Some(Node::Dict(pairs)) => pairs.push((k, v)),
-                    _ => return Err(fail("SETITEM onto something that is not a dict".into())),
-                }
-            }
+            'a' => m.append(op).map_err(fail)?,
+            's' => m.set_item(op).map_err(fail)?,
             '0' => {
                 m.stack
                     .pop()
                     .ok_or_else(|| fail("POP on an empty stack".into()))?;
             }
             'p' => {
-                let key = memo_key(arg()?).map_err(fail)?;
-                let top = m.top(op).map_err(fail)?;
-                if m.memo.len() >= m.limit {
-                    return Err(fail("memo larger than the input".into()));
-                }
-                m.memo.insert(key, top);
+                let a = text_arg(input, &mut pos, op, at)?;
+                m.memo_put(op, a).map_err(fail)?;
             }
             'g' => {
-                let key = memo_key(arg()?).map_err(fail)?;
-                let k = *m
-                    .memo
-                    .get(&key)
-                    .ok_or_else(|| fail(format!("memo key {key} was never stored")))?;
-                m.stack.push(Slot::Obj(k));
+                let a = text_arg(input, &mut pos, op, at)?;
+                m.memo_get(a).map_err(fail)?;
             }
-            'V' => {
-                let text = raw_unicode_escape(arg()?).map_err(fail)?;
-                m.push_node(Node::Leaf(Value::Str(text))).map_err(fail)?;
-            }
-            'S' => {
-                let text = quoted_string(arg()?).map_err(fail)?;
-                m.push_node(Node::Leaf(Value::Str(text))).map_err(fail)?;
-            }
-            'I' => {
-                let a = arg()?;
-                let v = match a {
-                    "01" => Value::Bool(true),
-                    "00" => Value::Bool(false),
-                    _ => Value::Int(a.parse().map_err(|_| {
-                        fail(format!("`{}` is not a 64-bit integer", a.escape_default()))
-                    })?),
-                };
+            'V' | 'S' | 'I' | 'L' | 'F' => {
+                let a = text_arg(input, &mut pos, op, at)?;
+                let v = scalar(op, a).map_err(fail)?;
                 m.push_node(Node::Leaf(v)).map_err(fail)?;
-            }
-            'L' => {
-                let a = arg()?;
-                let digits = a.strip_suffix('L').unwrap_or(a);
-                let v: i64 = digits.parse().map_err(|_| {
-                    fail(format!("`{}` is not a 64-bit integer", a.escape_default()))
-                })?;
-                m.push_node(Node::Leaf(Value::Int(v))).map_err(fail)?;
-            }
-            'F' => {
-                let a = arg()?;
-                let v: f64 = a
-                    .parse()
-                    .map_err(|_| fail(format!("`{}` is not a float", a.escape_default())))?;
-                m.push_node(Node::Leaf(Value::Float(v))).map_err(fail)?;
             }
             'N' => m.push_node(Node::Leaf(Value::None)).map_err(fail)?,
             '.' => {
-                let root = m.pop_obj(op).map_err(fail)?;
-                if !m.stack.is_empty() {
-                    return Err(fail("STOP with more than one value on the stack".into()));
-                }
-                // PyTables stores the pickle in a string attribute: padding may follow.
-                if bytes
-                    .get(pos..)
-                    .is_some_and(|r| r.iter().any(|&b| b != 0 && b != b'\n'))
-                {
-                    return Err(fail("data after STOP".into()));
-                }
+                let root = m.stop(op, bytes.get(pos..)).map_err(fail)?;
                 let mut budget = m.limit;
                 return m.build(root, 0, &mut budget);
             }
@@ -346,6 +245,150 @@ pub fn unpickle(input: &str) -> Result<Value, String> {
         }
     }
     Err("the pickle ends without STOP `.` (truncated?)".into())
+}
+
+/// The newline-terminated argument of text opcode `op` (at byte `at`) starting at `pos`,
+/// which moves past the newline.
+#[inline]
+fn text_arg<'a>(input: &'a str, pos: &mut usize, op: char, at: usize) -> Result<&'a str, String> {
+    let rest = input.get(*pos..).unwrap_or("");
+    let end = rest
+        .find('\n')
+        .ok_or_else(|| format!("opcode `{op}` at byte {at}: argument has no newline"))?;
+    let a = rest.get(..end).unwrap_or("");
+    *pos += end + 1;
+    Ok(a)
+}
+
+/// The value of a scalar opcode from its text argument: `V` raw-unicode-escape text, `S`
+/// quoted bytes, `I` integer (or `01` / `00` for booleans), `L` long, `F` float.
+#[inline]
+fn scalar(op: char, a: &str) -> Result<Value, String> {
+    Ok(match op {
+        'V' => Value::Str(raw_unicode_escape(a)?),
+        'S' => Value::Str(quoted_string(a)?),
+        'I' => match a {
+            "01" => Value::Bool(true),
+            "00" => Value::Bool(false),
+            _ => Value::Int(
+                a.parse()
+                    .map_err(|_| format!("`{}` is not a 64-bit integer", a.escape_default()))?,
+            ),
+        },
+        'L' => {
+            let digits = a.strip_suffix('L').unwrap_or(a);
+            let v: i64 = digits
+                .parse()
+                .map_err(|_| format!("`{}` is not a 64-bit integer", a.escape_default()))?;
+            Value::Int(v)
+        }
+        _ => Value::Float(
+            a.parse()
+                .map_err(|_| format!("`{}` is not a float", a.escape_default()))?,
+        ),
+    })
+}
+
+impl Machine {
+    /// `(` MARK: opens a container, at most [`MAX_DEPTH`] deep.
+    #[inline]
+    fn mark(&mut self) -> Result<(), String> {
+        if self.marks >= MAX_DEPTH {
+            return Err(format!("nested deeper than {MAX_DEPTH} levels"));
+        }
+        self.marks += 1;
+        self.stack.push(Slot::Mark);
+        Ok(())
+    }
+
+    /// `l` LIST, `t` TUPLE, `d` DICT: the objects above the topmost mark become one
+    /// container (a dict takes them as key/value pairs).
+    #[inline]
+    fn close_container(&mut self, op: char) -> Result<(), String> {
+        let items = self.pop_to_mark(op)?;
+        let node = match op {
+            'l' => Node::List(items),
+            't' => Node::Tuple(items),
+            _ => {
+                if items.len() % 2 != 0 {
+                    return Err("a dict needs key/value pairs; found an odd count".into());
+                }
+                Node::Dict(
+                    items
+                        .chunks_exact(2)
+                        .filter_map(|p| match p {
+                            [k, v] => Some((*k, *v)),
+                            _ => None,
+                        })
+                        .collect(),
+                )
+            }
+        };
+        self.push_node(node)
+    }
+
+    /// `a` APPEND: the value on top onto the list below it.
+    #[inline]
+    fn append(&mut self, op: char) -> Result<(), String> {
+        let v = self.pop_obj(op)?;
+        let list = self.top(op)?;
+        match self.nodes.get_mut(list) {
+            Some(Node::List(items)) => items.push(v),
+            _ => return Err("APPEND onto something that is not a list".into()),
+        }
+        Ok(())
+    }
+
+    /// `s` SETITEM: the key and value on top into the dict below them.
+    #[inline]
+    fn set_item(&mut self, op: char) -> Result<(), String> {
+        let v = self.pop_obj(op)?;
+        let k = self.pop_obj(op)?;
+        let dict = self.top(op)?;
+        match self.nodes.get_mut(dict) {
+            Some(Node::Dict(pairs)) => pairs.push((k, v)),
+            _ => return Err("SETITEM onto something that is not a dict".into()),
+        }
+        Ok(())
+    }
+
+    /// `p` PUT: stores the value on top in the memo under key `a` (the memo no larger
+    /// than the input).
+    #[inline]
+    fn memo_put(&mut self, op: char, a: &str) -> Result<(), String> {
+        let key = memo_key(a)?;
+        let top = self.top(op)?;
+        if self.memo.len() >= self.limit {
+            return Err("memo larger than the input".into());
+        }
+        self.memo.insert(key, top);
+        Ok(())
+    }
+
+    /// `g` GET: pushes the memo's value under key `a`.
+    #[inline]
+    fn memo_get(&mut self, a: &str) -> Result<(), String> {
+        let key = memo_key(a)?;
+        let k = *self
+            .memo
+            .get(&key)
+            .ok_or_else(|| format!("memo key {key} was never stored"))?;
+        self.stack.push(Slot::Obj(k));
+        Ok(())
+    }
+
+    /// `.` STOP: the node of the one value on the stack; only padding may follow (`rest`).
+    fn stop(&mut self, op: char, rest: Option<&[u8]>) -> Result<usize, String> {
+        let root = self.pop_obj(op)?;
+        if !self.stack.is_empty() {
+            return Err("STOP with more than one value on the stack".into());
+        }
+        // PyTables stores the pickle in a string attribute: padding may follow.
+        if rest.is_some_and(|r| r.iter().any(|&b| b != 0 && b != b'\n')) {
+            return Err("data after STOP".into());
+        }
+        Ok(root)
+    }
 }
 
 /// A memo key (`p12`, `g12`): a decimal below 2^32.

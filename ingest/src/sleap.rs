@@ -16,7 +16,8 @@ use std::path::Path;
 
 use crate::error::IngestError;
 use crate::tracker_text::{
-    CellAt, HeaderPoints, Slot, content_lines, first_content_line, number_cell, pixel_dialect,
+    HeaderPoints, PointColumns, Slot, check_row_width, comma_header, content_lines, field_value,
+    first_content_line, header_cells, layout_error, owned_cells, pixel_dialect, tracker_export,
     unquote,
 };
 use crate::winanalyze::{PointTrack, TextFormat, Unit, WinAnalyzeExport};
@@ -26,43 +27,71 @@ const FORMAT: &str = "SLEAP analysis CSV";
 /// Whether `text` starts like a SLEAP analysis CSV: a header `track,frame_idx,...`.
 pub fn is_sleap_csv(text: &str) -> bool {
     first_content_line(text).is_some_and(|l| {
-        let mut cells = l.split(',').map(|c| c.trim().trim_matches('"'));
+        let mut cells = header_cells(l);
         cells.next() == Some("track") && cells.next() == Some("frame_idx")
     })
 }
 
-/// Reads a SLEAP analysis CSV already decoded to `text`.
+/// Reads a SLEAP analysis CSV already decoded to `text`: the node columns of the header
+/// (`node_columns`), the rows per track (`track_rows`), one instance per track and
+/// frame (`check_one_instance`), then every track's points over the union of frames
+/// (`track_points`).
 pub fn read_sleap_csv(
     text: &str,
     path: &Path,
     encoding: crate::TextEncoding,
     bom: bool,
 ) -> Result<WinAnalyzeExport, IngestError> {
-    let layout = |line: usize, message: String| IngestError::TrackerLayout {
-        path: path.to_path_buf(),
-        line,
-        format: FORMAT,
-        message,
-    };
     let mut lines = content_lines(text);
-    let Some((header_line, header)) = lines.next() else {
-        return Err(IngestError::Empty {
-            path: path.to_path_buf(),
-        });
-    };
-    let columns: Vec<&str> = header
-        .split(',')
-        .map(|c| c.trim().trim_matches('"'))
+    let (header_line, columns) = comma_header(&mut lines, path)?;
+    let nodes = node_columns(&columns, header_line, path)?;
+
+    // The read columns, flat: every node's x, y and score.
+    let used: Vec<usize> = nodes
+        .iter()
+        .flat_map(|n| [n.x, n.y, n.score])
+        .flatten()
         .collect();
-    let width = columns.len();
+    let mut tracks = track_rows(lines, &columns, &used, header_line, path)?;
+    check_one_instance(&tracks, path)?;
+    let frames = union_frames(&tracks);
+    let (points, row_lines) = track_points(&mut tracks, &nodes, &used, &frames);
+    let track_names: Vec<&str> = tracks.iter().map(|t| t.name.as_str()).collect();
+    let dialect = pixel_dialect(
+        text,
+        (encoding, bom),
+        header_line,
+        owned_cells(&columns),
+        vec![
+            ("Format".to_owned(), FORMAT.to_owned()),
+            ("Tracks".to_owned(), track_names.join(", ")),
+        ],
+        TextFormat::SleapCsv,
+    );
+    Ok(WinAnalyzeExport {
+        frame: Some(frames),
+        ..tracker_export(dialect, points, row_lines)
+    })
+}
+
+/// The columns of each node in order of first appearance: `<node>.x`, `<node>.y` and an
+/// optional `<node>.score` after `track` and `frame_idx` (`instance.score` skipped); any
+/// other column, a duplicate or a node without x or y is an error.
+fn node_columns(
+    columns: &[&str],
+    header_line: usize,
+    path: &Path,
+) -> Result<Vec<PointColumns<String>>, IngestError> {
     let mut nodes: HeaderPoints<String> = HeaderPoints::new();
     for (c, name) in columns.iter().enumerate().skip(2) {
         if *name == "instance.score" {
             continue;
         }
         let Some((node, part)) = name.rsplit_once('.') else {
-            return Err(layout(
+            return Err(layout_error(
+                path,
                 header_line,
+                FORMAT,
                 format!(
                     "field {}: expected `<node>.x`, `<node>.y` or `<node>.score`, found `{name}`",
                     c + 1
@@ -74,8 +103,10 @@ pub fn read_sleap_csv(
             "y" => Slot::Y,
             "score" => Slot::Score,
             other => {
-                return Err(layout(
+                return Err(layout_error(
+                    path,
                     header_line,
+                    FORMAT,
                     format!(
                         "field {}: node `{node}` has a column `.{other}`; expected .x, .y or .score",
                         c + 1
@@ -84,51 +115,52 @@ pub fn read_sleap_csv(
             }
         };
         if !nodes.put(node.to_owned(), slot, c) {
-            return Err(layout(
+            return Err(layout_error(
+                path,
                 header_line,
+                FORMAT,
                 format!("field {}: a second `{name}` column", c + 1),
             ));
         }
     }
     if let Some((node, missing)) = nodes.incomplete() {
-        return Err(layout(
+        return Err(layout_error(
+            path,
             header_line,
+            FORMAT,
             format!(
                 "node `{node}` has no .{} column; expected `{node}.x` and `{node}.y`",
                 missing.letter().to_ascii_lowercase()
             ),
         ));
     }
-    let nodes = nodes.0;
+    Ok(nodes.0)
+}
 
-    // Rows, per track in order of first appearance: (frame, line) and the values of the
-    // read columns, flat. Frames are the union over tracks.
-    let used: Vec<usize> = nodes
-        .iter()
-        .flat_map(|n| [n.x, n.y, n.score])
-        .flatten()
-        .collect();
-    let slot_of = |c: usize| used.iter().position(|&u| u == c);
-    struct TrackRows {
-        name: String,
-        rows: Vec<(u32, usize)>,
-        /// One column per entry of `used`, one value per row.
-        columns: Vec<Vec<Option<f64>>>,
-    }
+/// The rows of one track: (frame, line) and the values of the read columns.
+struct TrackRows {
+    name: String,
+    rows: Vec<(u32, usize)>,
+    /// One column per entry of `used`, one value per row.
+    columns: Vec<Vec<Option<f64>>>,
+}
+
+/// The data rows per track, tracks in order of first appearance (an empty track name is
+/// `track_0`): each row's frame and line, and the values of the `used` columns.
+fn track_rows<'t>(
+    lines: impl Iterator<Item = (usize, &'t str)>,
+    columns: &[&str],
+    used: &[usize],
+    header_line: usize,
+    path: &Path,
+) -> Result<Vec<TrackRows>, IngestError> {
+    let width = columns.len();
     let mut tracks: Vec<TrackRows> = Vec::new();
     let mut fields: Vec<&str> = Vec::with_capacity(width);
     for (line, row) in lines {
         fields.clear();
         fields.extend(row.split(',').map(unquote));
-        if fields.len() != width {
-            return Err(IngestError::RowLength {
-                path: path.to_path_buf(),
-                line,
-                found: fields.len(),
-                expected: width,
-                header_line,
-            });
-        }
+        check_row_width(&fields, width, line, header_line, path)?;
         let name = if fields[0].is_empty() {
             "track_0"
         } else {
@@ -157,25 +189,24 @@ pub fn read_sleap_csv(
         let track = &mut tracks[t];
         track.rows.push((frame, line));
         for (k, &c) in used.iter().enumerate() {
-            let at = CellAt {
-                path,
-                line,
-                fields: &fields,
-                field: c,
-                header: (columns[c], ""),
-            };
-            track.columns[k].push(number_cell(fields[c], &at)?);
+            track.columns[k].push(field_value(path, line, &fields, c, columns[c], false)?);
         }
     }
-    // One instance per track and frame.
-    for track in &tracks {
+    Ok(tracks)
+}
+
+/// Checks that every track has one instance (row) per frame.
+fn check_one_instance(tracks: &[TrackRows], path: &Path) -> Result<(), IngestError> {
+    for track in tracks {
         let mut order: Vec<&(u32, usize)> = track.rows.iter().collect();
         if !track.rows.windows(2).all(|w| w[0].0 < w[1].0) {
             order.sort_by_key(|r| (r.0, r.1));
         }
         if let Some(w) = order.windows(2).find(|w| w[0].0 == w[1].0) {
-            return Err(layout(
+            return Err(layout_error(
+                path,
                 w[1].1,
+                FORMAT,
                 format!(
                     "a second row for track `{}` at frame {} (the first is at line {}); \
                      expected one instance per track and frame",
@@ -184,16 +215,33 @@ pub fn read_sleap_csv(
             ));
         }
     }
+    Ok(())
+}
+
+/// The frames of every track, sorted, each once.
+fn union_frames(tracks: &[TrackRows]) -> Vec<u32> {
     let mut frames: Vec<u32> = tracks
         .iter()
         .flat_map(|t| t.rows.iter().map(|r| r.0))
         .collect();
     frames.sort_unstable();
     frames.dedup();
+    frames
+}
+
+/// Every track's nodes as points over `frames` (a track's values moved out of `tracks`),
+/// and the file line of each frame's row (the last line over tracks).
+fn track_points(
+    tracks: &mut [TrackRows],
+    nodes: &[PointColumns<String>],
+    used: &[usize],
+    frames: &[u32],
+) -> (Vec<PointTrack>, Vec<usize>) {
+    let slot_of = |c: usize| used.iter().position(|&u| u == c);
     let n = frames.len();
     let mut row_lines = vec![0; n];
     let mut points: Vec<PointTrack> = Vec::with_capacity(tracks.len() * nodes.len());
-    for track in &mut tracks {
+    for track in tracks.iter_mut() {
         let targets: Vec<usize> = track
             .rows
             .iter()
@@ -205,7 +253,7 @@ pub fn read_sleap_csv(
         // A track present in every frame, in order (the usual single-track file), keeps
         // its columns as read; others are spread over the union of frames.
         let aligned = targets.len() == n && targets.iter().enumerate().all(|(i, &r)| i == r);
-        for node in &nodes {
+        for node in nodes {
             let mut column = |c: Option<usize>| -> Option<Vec<Option<f64>>> {
                 let read = &mut track.columns[slot_of(c?)?];
                 if aligned {
@@ -228,27 +276,7 @@ pub fn read_sleap_csv(
             });
         }
     }
-    let track_names: Vec<&str> = tracks.iter().map(|t| t.name.as_str()).collect();
-    Ok(WinAnalyzeExport {
-        dialect: pixel_dialect(
-            text,
-            encoding,
-            bom,
-            header_line,
-            columns.iter().map(|c| (*c).to_owned()).collect(),
-            vec![
-                ("Format".to_owned(), FORMAT.to_owned()),
-                ("Tracks".to_owned(), track_names.join(", ")),
-            ],
-            TextFormat::SleapCsv,
-        ),
-        time: None,
-        frame: Some(frames),
-        points,
-        extras: Vec::new(),
-        row_lines,
-        warnings: Vec::new(),
-    })
+    (points, row_lines)
 }
 
 #[cfg(test)]

@@ -1,11 +1,13 @@
 //! Pieces shared by the trackers' text readers ([`crate::deeplabcut`], [`crate::sleap`],
-//! [`crate::osp_tracker`], [`crate::kinovea`], [`crate::dltdv`]): number cells, the
-//! dialect of a tracker file.
+//! [`crate::osp_tracker`], [`crate::kinovea`], [`crate::dltdv`]): header rows, row widths,
+//! number cells, layout errors, the points, dialect and export of a tracker file.
 
 use std::path::Path;
 
 use crate::error::IngestError;
-use crate::winanalyze::{Dialect, LineEnding, Lines, Metadata, Separator, TextFormat, Unit};
+use crate::winanalyze::{
+    Dialect, LineEnding, Lines, Metadata, PointTrack, Separator, TextFormat, Unit, WinAnalyzeExport,
+};
 
 /// The non-blank lines of `text` with their 1-based numbers, line endings removed.
 pub(crate) fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
@@ -15,6 +17,53 @@ pub(crate) fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
 /// The first non-blank line of `text` (where every tracker layout is recognised).
 pub(crate) fn first_content_line(text: &str) -> Option<&str> {
     content_lines(text).next().map(|(_, l)| l)
+}
+
+/// The next line of `lines`, where a header row must be, with its number; none is
+/// [`IngestError::Empty`].
+pub(crate) fn header_row<'t>(
+    lines: &mut impl Iterator<Item = (usize, &'t str)>,
+    path: &Path,
+) -> Result<(usize, &'t str), IngestError> {
+    lines.next().ok_or_else(|| IngestError::Empty {
+        path: path.to_path_buf(),
+    })
+}
+
+/// The cells of a comma-separated header line, each without blanks and double quotes
+/// around it.
+pub(crate) fn header_cells(line: &str) -> impl Iterator<Item = &str> + Clone {
+    line.split(',').map(|c| c.trim().trim_matches('"'))
+}
+
+/// The header of a comma-separated tracker file, taken off its non-blank `lines`: its
+/// line number and its cells ([`header_cells`]).
+pub(crate) fn comma_header<'t>(
+    lines: &mut impl Iterator<Item = (usize, &'t str)>,
+    path: &Path,
+) -> Result<(usize, Vec<&'t str>), IngestError> {
+    let (header_line, header) = header_row(lines, path)?;
+    Ok((header_line, header_cells(header).collect()))
+}
+
+/// The header's cells as owned strings, for the dialect.
+pub(crate) fn owned_cells(cells: &[&str]) -> Vec<String> {
+    cells.iter().map(|c| (*c).to_owned()).collect()
+}
+
+/// A layout error of a tracker file of `format` at `line`.
+pub(crate) fn layout_error(
+    path: &Path,
+    line: usize,
+    format: &'static str,
+    message: String,
+) -> IngestError {
+    IngestError::TrackerLayout {
+        path: path.to_path_buf(),
+        line,
+        format,
+        message,
+    }
 }
 
 /// A cell without ASCII blanks and one pair of double quotes around it.
@@ -116,6 +165,49 @@ pub(crate) fn split_cells<'a>(row: &'a str, sep: u8, out: &mut Vec<&'a str>) {
     out.push(row.get(start..).unwrap_or_default().trim_ascii());
 }
 
+/// Drops the empty cells past the header's `width` (a separator at the end of the row), so
+/// that such a row counts as the header's width.
+#[inline]
+pub(crate) fn drop_empty_tail(fields: &mut Vec<&str>, width: usize) {
+    if fields.len() > width && fields[width..].iter().all(|f| f.is_empty()) {
+        fields.truncate(width);
+    }
+}
+
+/// Checks that the data row at `line` has the header's `width` fields; a row of another
+/// width is an error naming the header's line.
+#[inline]
+pub(crate) fn check_row_width(
+    fields: &[&str],
+    width: usize,
+    line: usize,
+    header_line: usize,
+    path: &Path,
+) -> Result<(), IngestError> {
+    if fields.len() != width {
+        return Err(row_length_error(fields, width, line, header_line, path));
+    }
+    Ok(())
+}
+
+/// The error of the data row `fields` at `line` whose length does not fit the header's
+/// `width` fields (the header at `header_line`).
+pub(crate) fn row_length_error(
+    fields: &[&str],
+    width: usize,
+    line: usize,
+    header_line: usize,
+    path: &Path,
+) -> IngestError {
+    IngestError::RowLength {
+        path: path.to_path_buf(),
+        line,
+        found: fields.len(),
+        expected: width,
+        header_line,
+    }
+}
+
 /// Where a cell sits, for its error.
 pub(crate) struct CellAt<'a> {
     pub path: &'a Path,
@@ -186,11 +278,61 @@ pub(crate) fn decimal_cell(
     Ok(v.is_finite().then_some(v))
 }
 
-/// The dialect of a comma-separated tracker file in pixels.
+/// Field `field` of the data row `fields` at `line` as a number ([`decimal_cell`]);
+/// `header` names its column in an error.
+#[inline]
+pub(crate) fn field_value(
+    path: &Path,
+    line: usize,
+    fields: &[&str],
+    field: usize,
+    header: &str,
+    decimal_comma: bool,
+) -> Result<Option<f64>, IngestError> {
+    let at = CellAt {
+        path,
+        line,
+        fields,
+        field,
+        header: (header, ""),
+    };
+    decimal_cell(fields[field], decimal_comma, &at)
+}
+
+/// A point in pixels named `name`, its X and Y values moved out of `values` (one per header
+/// column).
+pub(crate) fn pixel_point<K>(
+    name: String,
+    columns: &PointColumns<K>,
+    values: &mut [Vec<Option<f64>>],
+) -> PointTrack {
+    let mut take = |c: Option<usize>| {
+        c.map(|c| std::mem::take(&mut values[c]))
+            .unwrap_or_default()
+    };
+    let x = take(columns.x);
+    let y = take(columns.y);
+    PointTrack::new(name, Some(Unit::Px), x, y)
+}
+
+/// The export of a tracker file: its dialect, points and the line of every data row,
+/// without time, frame, extra columns or warnings (a reader sets those it has).
+pub(crate) fn tracker_export(
+    dialect: Dialect,
+    points: Vec<PointTrack>,
+    row_lines: Vec<usize>,
+) -> WinAnalyzeExport {
+    WinAnalyzeExport {
+        row_lines,
+        ..WinAnalyzeExport::in_memory(dialect, None, None, points)
+    }
+}
+
+/// The dialect of a comma-separated tracker file in pixels: `(encoding, bom)` as for
+/// [`tracker_dialect`].
 pub(crate) fn pixel_dialect(
     text: &str,
-    encoding: crate::TextEncoding,
-    bom: bool,
+    (encoding, bom): (crate::TextEncoding, bool),
     header_line: usize,
     header: Vec<String>,
     pairs: Vec<(String, String)>,

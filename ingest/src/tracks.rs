@@ -111,10 +111,7 @@ impl Tracks {
     /// `tracks.parquet`); `path` names the table in errors. Markers keep the order of the
     /// first frame's rows (head first); a marker absent from a frame is a gap there.
     pub fn from_dataframe(df: &DataFrame, path: &Path) -> Result<Self, IngestError> {
-        let bad = |message: String| IngestError::InvalidTable {
-            path: path.to_path_buf(),
-            message,
-        };
+        let bad = |message: String| invalid_table(path, message);
         let column = |name: &str, dtype: &DataType| -> Result<Series, IngestError> {
             let c = df.column(name).map_err(|_| {
                 bad(format!(
@@ -162,74 +159,151 @@ impl Tracks {
             .transpose()
             .map_err(s)?;
         let trial = trials.get(0).unwrap_or("trial").to_owned();
-        let mut markers: Vec<String> = Vec::new();
-        let mut index: std::collections::HashMap<String, usize> = Default::default();
-        let mut frame: Vec<u32> = Vec::new();
-        let mut time_s: Vec<f64> = Vec::new();
-        // (marker, frame, x_m, y_m, confidence, x_px, y_px)
-        type Cell = (
-            usize,
-            usize,
-            Option<f64>,
-            Option<f64>,
-            Option<f64>,
-            Option<f64>,
-            Option<f64>,
-        );
-        let mut cells: Vec<Cell> = Vec::new();
-        for row in 0..df.height() {
+        let columns = LongColumns {
+            frames,
+            times,
+            names,
+            xs,
+            ys,
+            scores,
+            px,
+        };
+        let rows = LongRows::read(&columns, df.height(), path)?;
+        Ok(rows.into_tracks(trial, px.is_some()))
+    }
+}
+
+/// The typed columns of the long table (confidence and image coordinates optional).
+struct LongColumns<'a> {
+    frames: &'a UInt32Chunked,
+    times: &'a Float64Chunked,
+    names: &'a StringChunked,
+    xs: &'a Float64Chunked,
+    ys: &'a Float64Chunked,
+    scores: Option<&'a Float64Chunked>,
+    px: Option<(&'a Float64Chunked, &'a Float64Chunked)>,
+}
+
+/// One sample of the long table: (marker, frame, x_m, y_m, confidence, x_px, y_px).
+type Cell = (
+    usize,
+    usize,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+);
+
+/// The long table read row by row: frames and times, markers in order of first
+/// appearance, and every sample.
+#[derive(Default)]
+struct LongRows {
+    markers: Vec<String>,
+    index: std::collections::HashMap<String, usize>,
+    frame: Vec<u32>,
+    time_s: Vec<f64>,
+    cells: Vec<Cell>,
+}
+
+impl LongRows {
+    /// Reads the `height` rows of `columns`; a null frame, time or marker is an error.
+    fn read(columns: &LongColumns<'_>, height: usize, path: &Path) -> Result<Self, IngestError> {
+        let bad = |message: String| invalid_table(path, message);
+        let mut rows = Self::default();
+        for row in 0..height {
             let line = row + 1;
-            let f = frames
+            let f = columns
+                .frames
                 .get(row)
                 .ok_or_else(|| bad(format!("row {line}: `frame` is null")))?;
-            let t = times
+            let t = columns
+                .times
                 .get(row)
                 .ok_or_else(|| bad(format!("row {line}: `time_s` is null")))?;
-            let name = names
+            let name = columns
+                .names
                 .get(row)
                 .ok_or_else(|| bad(format!("row {line}: `marker` is null")))?;
-            match frame.last() {
-                Some(&last) if last == f => {}
-                Some(&last) if f < last => {
-                    return Err(bad(format!(
-                        "row {line}: frame {f} after frame {last}; expected rows ordered by frame"
-                    )));
-                }
-                _ => {
-                    if let Some(&last_t) = time_s.last()
-                        && t <= last_t
-                    {
-                        return Err(bad(format!(
-                            "row {line}: time_s {t} does not increase over {last_t}"
-                        )));
-                    }
-                    frame.push(f);
-                    time_s.push(t);
-                }
-            }
-            let m = match index.get(name) {
-                Some(&m) => m,
-                None => {
-                    markers.push(name.to_owned());
-                    index.insert(name.to_owned(), markers.len() - 1);
-                    markers.len() - 1
-                }
-            };
-            cells.push((
+            rows.frame_of_row(line, f, t, path)?;
+            let m = rows.marker_number(name);
+            rows.cells.push((
                 m,
-                frame.len() - 1,
-                xs.get(row),
-                ys.get(row),
-                scores.and_then(|c| c.get(row)),
-                px.and_then(|(x, _)| x.get(row)),
-                px.and_then(|(_, y)| y.get(row)),
+                rows.frame.len() - 1,
+                columns.xs.get(row),
+                columns.ys.get(row),
+                columns.scores.and_then(|c| c.get(row)),
+                columns.px.and_then(|(x, _)| x.get(row)),
+                columns.px.and_then(|(_, y)| y.get(row)),
             ));
         }
+        Ok(rows)
+    }
+
+    /// Starts a new frame for a row of frame `f` at time `t` unless the row continues the
+    /// last frame; frames must not go back and the time of a new frame must increase.
+    #[inline]
+    fn frame_of_row(
+        &mut self,
+        line: usize,
+        f: u32,
+        t: f64,
+        path: &Path,
+    ) -> Result<(), IngestError> {
+        match self.frame.last() {
+            Some(&last) if last == f => {}
+            Some(&last) if f < last => {
+                return Err(invalid_table(
+                    path,
+                    format!(
+                        "row {line}: frame {f} after frame {last}; expected rows ordered by frame"
+                    ),
+                ));
+            }
+            _ => {
+                if let Some(&last_t) = self.time_s.last()
+                    && t <= last_t
+                {
+                    return Err(invalid_table(
+                        path,
+                        format!("row {line}: time_s {t} does not increase over {last_t}"),
+                    ));
+                }
+                self.frame.push(f);
+                self.time_s.push(t);
+            }
+        }
+        Ok(())
+    }
+
+    /// The number of marker `name`, a new marker numbered after the known ones.
+    #[inline]
+    fn marker_number(&mut self, name: &str) -> usize {
+        match self.index.get(name) {
+            Some(&m) => m,
+            None => {
+                self.markers.push(name.to_owned());
+                self.index.insert(name.to_owned(), self.markers.len() - 1);
+                self.markers.len() - 1
+            }
+        }
+    }
+
+    /// The wide tracks: every sample at its marker and frame (non-finite values as
+    /// gaps), confidence only when some sample has one, pixels when the table has them.
+    fn into_tracks(self, trial: String, has_pixels: bool) -> Tracks {
+        let Self {
+            markers,
+            frame,
+            time_s,
+            cells,
+            ..
+        } = self;
         let n = frame.len();
         let mut x_m = vec![vec![None; n]; markers.len()];
         let mut y_m = vec![vec![None; n]; markers.len()];
         let mut confidence = vec![vec![None; n]; markers.len()];
-        let mut pixels = px.map(|_| PixelTracks {
+        let mut pixels = has_pixels.then(|| PixelTracks {
             x_px: vec![vec![None; n]; markers.len()],
             y_px: vec![vec![None; n]; markers.len()],
         });
@@ -244,7 +318,7 @@ impl Tracks {
                 p.y_px[m][f] = yp.filter(|v| v.is_finite());
             }
         }
-        Ok(Self {
+        Tracks {
             trial,
             markers,
             frame,
@@ -253,7 +327,15 @@ impl Tracks {
             y_m,
             confidence: any_score.then_some(confidence),
             pixels,
-        })
+        }
+    }
+}
+
+/// The error of a bad long table at `path`.
+fn invalid_table(path: &Path, message: String) -> IngestError {
+    IngestError::InvalidTable {
+        path: path.to_path_buf(),
+        message,
     }
 }
 

@@ -75,38 +75,49 @@ fn main() {
     // `2`: observed runs with noise off, external and seeded, interleaved; `3`: seeded only.
     let profile = env_usize("BENCH_PROFILE", 0);
     if (1..=3).contains(&profile) {
-        let seq = peristalsis_models::controller::noise::noise_sequence(7, 1800, 150);
-        let modes: Vec<(&str, Noise)> = match profile {
-            1 => vec![("off", Noise::Off)],
-            2 => vec![
-                ("off", Noise::Off),
-                ("external", Noise::External(&seq)),
-                ("seeded", Noise::Seeded(7)),
-            ],
-            _ => vec![("seeded", Noise::Seeded(7))],
-        };
-        let mut times = vec![Vec::with_capacity(runs); modes.len()];
-        let mut check = 0.0;
-        for _ in 0..runs {
-            for (k, (_, noise)) in modes.iter().enumerate() {
-                let t0 = Instant::now();
-                check += observed(&params, *noise);
-                times[k].push(t0.elapsed());
-            }
-        }
-        for ((name, _), t) in modes.iter().zip(&times) {
-            println!("observed, noise {name}: {}", summary(t));
-        }
-        println!("[check {check:.3}]");
+        profile_runs(&params, profile, runs);
         return;
     }
+    time_single_runs(&params, runs);
+    time_sweep();
+}
 
+/// `BENCH_PROFILE` mode: observed runs only, one or several noise modes interleaved.
+fn profile_runs(params: &ControllerParams, profile: usize, runs: usize) {
+    let seq = peristalsis_models::controller::noise::noise_sequence(7, 1800, 150);
+    let modes: Vec<(&str, Noise)> = match profile {
+        1 => vec![("off", Noise::Off)],
+        2 => vec![
+            ("off", Noise::Off),
+            ("external", Noise::External(&seq)),
+            ("seeded", Noise::Seeded(7)),
+        ],
+        _ => vec![("seeded", Noise::Seeded(7))],
+    };
+    let mut times = vec![Vec::with_capacity(runs); modes.len()];
+    let mut check = 0.0;
+    for _ in 0..runs {
+        for (k, (_, noise)) in modes.iter().enumerate() {
+            let t0 = Instant::now();
+            check += observed(params, *noise);
+            times[k].push(t0.elapsed());
+        }
+    }
+    for ((name, _), t) in modes.iter().zip(&times) {
+        println!("observed, noise {name}: {}", summary(t));
+    }
+    println!("[check {check:.3}]");
+}
+
+/// Single 1800-step runs: the first (cold), recorded with noise, observed with noise, the
+/// noise alone, recorded without noise.
+fn time_single_runs(params: &ControllerParams, runs: usize) {
     let opts = RunOptions {
         steps: 1800,
         noise: Noise::Seeded(7),
     };
     let (cold, mut check) = time_runs(1, |_| {
-        run(&params, &opts)
+        run(params, &opts)
             .expect("run")
             .row_sum(StateArray::Lml, 1799)
     });
@@ -115,7 +126,7 @@ fn main() {
         cold[0].as_secs_f64() * 1e3
     );
     let (times, c) = time_runs(runs, |_| {
-        run(&params, &opts)
+        run(params, &opts)
             .expect("run")
             .row_sum(StateArray::Lml, 1799)
     });
@@ -124,7 +135,7 @@ fn main() {
         "controller run, 1800 steps, 150 elements: {} over {runs} runs (target < 20 ms) [check {check:.3}]",
         summary(&times)
     );
-    let (times, c) = time_runs(runs, |_| observed(&params, Noise::Seeded(7)));
+    let (times, c) = time_runs(runs, |_| observed(params, Noise::Seeded(7)));
     check += c;
     println!(
         "controller run, 1800 steps, noise on, observed without recording: {} [check {check:.3}]",
@@ -150,7 +161,7 @@ fn main() {
         noise: Noise::Off,
     };
     let (times, c) = time_runs(runs, |_| {
-        run(&params, &quiet)
+        run(params, &quiet)
             .expect("run")
             .row_sum(StateArray::ELong, 1799)
     });
@@ -159,7 +170,10 @@ fn main() {
         "controller run, 1800 steps, noise off: {} over {runs} runs [check {check:.3}]",
         summary(&times)
     );
+}
 
+/// The open-loop sweep of `BENCH_SWEEP_N` x `BENCH_SWEEP_N` runs (default 32; 0 skips it).
+fn time_sweep() {
     let n = env_usize("BENCH_SWEEP_N", 32);
     if n == 0 {
         return;

@@ -7,6 +7,7 @@
 //! workspace crates optimised, see Cargo.toml; a release build is faster still).
 //! The trial is made by `peristalsis synth`'s generator and written as a WINanalyze CSV.
 
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use peristalsis_ingest::TrialMeta;
@@ -26,6 +27,38 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(15);
     let dir = tempfile::tempdir().expect("tmp");
+    let (csv, csv_bytes) = write_bench_trial(dir.path());
+    let options = AnalyzeOptions {
+        write_rrd: false,
+        ..AnalyzeOptions::default()
+    };
+    let (analysis, analyze_times) = time_analyze(&csv, &options, runs);
+    print_stage_breakdown(&csv, &options, runs.min(7));
+    let rrd_times = time_recording(&analysis, dir.path(), runs);
+    let clip = analysis
+        .fits
+        .iter()
+        .find(|f| f.variant.name() == "both_clip")
+        .expect("clip");
+    println!(
+        "trial: {} frames x {} markers, CSV {:.2} MB; both_clip {:?} after {} iterations ({} evaluations): Q_strain {:.4} Q_slip {:.4} eps_floor {:.4} (truth 0.54 0.09 0.35)",
+        analysis.derived.n_frames(),
+        analysis.derived.markers.len(),
+        csv_bytes as f64 / 1e6,
+        clip.status,
+        clip.iterations,
+        clip.evaluations,
+        clip.params.q_strain,
+        clip.params.q_slip,
+        clip.params.eps_floor.unwrap_or(f64::NAN)
+    );
+    print_timing("ingest+derive+fit:", analyze_times, runs, 100);
+    print_timing("rrd write:        ", rrd_times, runs, 200);
+}
+
+/// The benchmark trial (60 s, 100 fps, 12 markers, the fixture's truth) as a WINanalyze
+/// CSV with its sidecar in `dir`; returns the CSV's path and size in bytes.
+fn write_bench_trial(dir: &Path) -> (PathBuf, usize) {
     let mut meta = TrialMeta::default();
     meta.robot.segment_rest_length_m = Some(0.0275);
     let spec = SynthSpec {
@@ -54,35 +87,43 @@ fn main() {
         title: "bench".into(),
     };
     let export = to_export(&trial, &layout);
-    let csv = dir.path().join("bench.csv");
+    let csv = dir.join("bench.csv");
     let bytes = write_winanalyze(&export, &WriteOptions::default());
     std::fs::write(&csv, &bytes).expect("write csv");
     std::fs::write(
-        dir.path().join("bench.toml"),
+        dir.join("bench.toml"),
         toml::to_string(&meta).expect("toml"),
     )
     .expect("write toml");
-    let options = AnalyzeOptions {
-        write_rrd: false,
-        ..AnalyzeOptions::default()
-    };
+    (csv, bytes.len())
+}
 
+/// `runs` whole analyses (ingest + derive + fit); the last analysis and every time.
+fn time_analyze(
+    csv: &Path,
+    options: &AnalyzeOptions,
+    runs: usize,
+) -> (peristalsis_pipeline::trial::Analysis, Vec<Duration>) {
     let mut analysis = None;
-    let mut analyze_times = Vec::with_capacity(runs);
+    let mut times = Vec::with_capacity(runs);
     for _ in 0..runs {
         let start = Instant::now();
-        let a = analyze(&csv, None, &options).expect("analyze");
-        analyze_times.push(start.elapsed());
+        let a = analyze(csv, None, options).expect("analyze");
+        times.push(start.elapsed());
         analysis = Some(a);
     }
-    let analysis = analysis.expect("at least one run");
-    // Stage breakdown (medians) to show where the time goes.
+    (analysis.expect("at least one run"), times)
+}
+
+/// Stage breakdown (medians of `runs`) to show where the time goes: load, derive, and each
+/// fit variant (a one-variant analysis less load and derive).
+fn print_stage_breakdown(csv: &Path, options: &AnalyzeOptions, runs: usize) {
     let mut load_t = Vec::new();
     let mut derive_t = Vec::new();
     let mut fit_t: Vec<Vec<Duration>> = vec![Vec::new(); options.variants.len()];
-    for _ in 0..runs.min(7) {
+    for _ in 0..runs {
         let start = Instant::now();
-        let trial = peristalsis_ingest::load_trial(&csv, None).expect("load");
+        let trial = peristalsis_ingest::load_trial(csv, None).expect("load");
         load_t.push(start.elapsed());
         let start = Instant::now();
         let _ = peristalsis_pipeline::trial::derive::derive(
@@ -98,7 +139,7 @@ fn main() {
                 ..options.clone()
             };
             let start = Instant::now();
-            let _ = analyze(&csv, None, &one).expect("analyze");
+            let _ = analyze(csv, None, &one).expect("analyze");
             fit_t[k].push(start.elapsed());
         }
     }
@@ -113,46 +154,31 @@ fn main() {
             ms(t) - load_ms - derive_ms
         );
     }
-    let mut rrd_times = Vec::with_capacity(runs);
+}
+
+/// `runs` writes of the analysis' `.rrd` recording into `dir`; every time.
+fn time_recording(
+    analysis: &peristalsis_pipeline::trial::Analysis,
+    dir: &Path,
+    runs: usize,
+) -> Vec<Duration> {
+    let mut times = Vec::with_capacity(runs);
     for i in 0..runs {
-        let path = dir.path().join(format!("bench-{i}.rrd"));
+        let path = dir.join(format!("bench-{i}.rrd"));
         let start = Instant::now();
         analysis.write_recording(&path).expect("rrd");
-        rrd_times.push(start.elapsed());
+        times.push(start.elapsed());
     }
-    let clip = analysis
-        .fits
-        .iter()
-        .find(|f| f.variant.name() == "both_clip")
-        .expect("clip");
+    times
+}
+
+/// One result line: median and minimum against the target.
+fn print_timing(what: &str, times: Vec<Duration>, runs: usize, target_ms: u32) {
+    let min = times.iter().min().copied().unwrap_or_default();
+    let med = median(times);
     println!(
-        "trial: {} frames x {} markers, CSV {:.2} MB; both_clip {:?} after {} iterations ({} evaluations): Q_strain {:.4} Q_slip {:.4} eps_floor {:.4} (truth 0.54 0.09 0.35)",
-        analysis.derived.n_frames(),
-        analysis.derived.markers.len(),
-        bytes.len() as f64 / 1e6,
-        clip.status,
-        clip.iterations,
-        clip.evaluations,
-        clip.params.q_strain,
-        clip.params.q_slip,
-        clip.params.eps_floor.unwrap_or(f64::NAN)
-    );
-    let (a_min, a_med) = (
-        analyze_times.iter().min().copied().unwrap_or_default(),
-        median(analyze_times),
-    );
-    let (r_min, r_med) = (
-        rrd_times.iter().min().copied().unwrap_or_default(),
-        median(rrd_times),
-    );
-    println!(
-        "ingest+derive+fit: median {:.1} ms (min {:.1} ms) over {runs} runs; target < 100 ms",
-        a_med.as_secs_f64() * 1e3,
-        a_min.as_secs_f64() * 1e3
-    );
-    println!(
-        "rrd write:         median {:.1} ms (min {:.1} ms) over {runs} runs; target < 200 ms",
-        r_med.as_secs_f64() * 1e3,
-        r_min.as_secs_f64() * 1e3
+        "{what} median {:.1} ms (min {:.1} ms) over {runs} runs; target < {target_ms} ms",
+        med.as_secs_f64() * 1e3,
+        min.as_secs_f64() * 1e3
     );
 }

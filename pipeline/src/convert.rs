@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use clap::ValueEnum;
 use peristalsis_ingest::mcap_io::{self, toml_to_record};
 use peristalsis_ingest::winanalyze::{
-    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    Dialect, Metadata, PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit,
     WinAnalyzeExport, WriteOptions, write_winanalyze,
 };
 use peristalsis_ingest::{LoadOptions, McapWriteOptions, Tracks, TrialMeta, read_tracks_parquet};
@@ -99,43 +99,27 @@ fn toml_record(path: &Path, text: &str) -> Result<BTreeMap<String, String>, Pipe
 
 /// The canonical tracks as a metre table with an identity calibration.
 fn table_from_tracks(tracks: &Tracks) -> WinAnalyzeExport {
-    WinAnalyzeExport {
-        dialect: Dialect {
-            separator: Separator::Semicolon,
-            decimal_comma: false,
-            encoding: peristalsis_ingest::TextEncoding::Utf8,
-            bom: false,
-            line_ending: LineEnding::Lf,
-            unit: Some(Unit::M),
-            unit_row: false,
-            header_line: 0,
-            header: Vec::new(),
-            metadata: Metadata::default(),
-            format: Default::default(),
-        },
-        time: Some(TimeColumn {
+    WinAnalyzeExport::in_memory(
+        Dialect::in_memory(
+            TextFormat::default(),
+            Separator::Semicolon,
+            Some(Unit::M),
+            Metadata::default(),
+        ),
+        Some(TimeColumn {
             unit: TimeUnit::S,
             values: tracks.time_s.clone(),
         }),
-        frame: Some(tracks.frame.clone()),
-        points: tracks
+        Some(tracks.frame.clone()),
+        tracks
             .markers
             .iter()
             .zip(tracks.x_m.iter().zip(&tracks.y_m))
-            .map(|(name, (x, y))| PointTrack {
-                name: name.clone(),
-                unit: Some(Unit::M),
-                x: x.clone(),
-                y: y.clone(),
-                confidence: None,
-                individual: None,
-                camera: None,
+            .map(|(name, (x, y))| {
+                PointTrack::new(name.clone(), Some(Unit::M), x.clone(), y.clone())
             })
             .collect(),
-        extras: Vec::new(),
-        row_lines: Vec::new(),
-        warnings: Vec::new(),
-    }
+    )
 }
 
 /// A source that is already calibrated (metres, +x forward, head first): its record drops

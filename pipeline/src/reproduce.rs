@@ -262,6 +262,11 @@ fn finite_all(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
+/// A check's verdict: `None` when a value it needs is not known.
+fn eval(ok: bool, known: bool) -> Option<bool> {
+    known.then_some(ok)
+}
+
 /// The checks of `reproduce.md` (thesis ch. 10.1 and 10.2).
 pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) -> Vec<Check> {
     let summary = |w: usize| {
@@ -277,9 +282,23 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
     let speeds: Vec<f64> = (1..=3)
         .map(|w| summary(w).map_or(f64::NAN, |s| s.speed_body_lengths_per_s))
         .collect();
+    let fixture = runs
+        .iter()
+        .find(|r| r.kind == SourceKind::Trial && r.id == DEFAULT_FIXTURE);
+    let mut out = wave_speed_checks(&speeds);
+    out.extend(wave_fit_checks(sim_run(1), sim_run(3)));
+    out.push(peak_strain_check(summary(1)));
+    out.push(fixture_speed_check(fixture));
+    out.push(fixture_slip_check(fixture));
+    out.push(fixture_clip_check(fixture));
+    out
+}
+
+/// Fig. 31: the simulated speeds with 1, 2 and 3 waves, their order and each against the
+/// thesis.
+fn wave_speed_checks(speeds: &[f64]) -> Vec<Check> {
     let thesis_speeds = [0.17, 0.12, 0.078];
-    let eval = |ok: bool, known: bool| known.then_some(ok);
-    let mut out = vec![
+    vec![
         Check {
             figure: "Fig. 31: speed with 1 / 2 / 3 waves (body lengths/s)".into(),
             thesis: "0.17 / 0.12 / 0.078".into(),
@@ -291,7 +310,7 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
             criterion: "1 wave > 2 waves > 3 waves".into(),
             pass: eval(
                 speeds[0] > speeds[1] && speeds[1] > speeds[2],
-                finite_all(&speeds),
+                finite_all(speeds),
             ),
         },
         Check {
@@ -309,46 +328,58 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
                     .iter()
                     .zip(thesis_speeds)
                     .all(|(s, t)| *s > t / 2.0 && *s < t * 2.0),
-                finite_all(&speeds),
+                finite_all(speeds),
             ),
         },
-    ];
-    let (qs1, qp1) = both_q(sim_run(1));
-    let (qs3, qp3) = both_q(sim_run(3));
-    out.push(Check {
-        figure: "Fig. 32/33: Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
-        thesis: "0.4 vs 0.24".into(),
-        ours: format!("{} vs {}", fmt(qs1, 3), fmt(qs3, 3)),
-        criterion: "3 waves < 1 wave".into(),
-        pass: eval(qs3 < qs1, finite_all(&[qs1, qs3])),
-    });
+    ]
+}
+
+/// Fig. 32/33: the fits of the 1-wave and 3-wave simulations (Q_strain, and Q_slip
+/// relative to it).
+fn wave_fit_checks(one: Option<&CompareRun>, three: Option<&CompareRun>) -> [Check; 2] {
+    let (qs1, qp1) = both_q(one);
+    let (qs3, qp3) = both_q(three);
     let (r1, r3) = (qp1 / qs1, qp3 / qs3);
-    out.push(Check {
-        figure: "Fig. 32/33: Q_slip/Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
-        thesis: "2 vs 0.92".into(),
-        ours: format!("{} vs {}", fmt(r1, 2), fmt(r3, 2)),
-        criterion: "1 wave > 3 waves (more slip with one wave)".into(),
-        pass: eval(r1 > r3, finite_all(&[r1, r3])),
-    });
-    let (peak, predicted) = summary(1).map_or((f64::NAN, f64::NAN), |s| {
+    [
+        Check {
+            figure: "Fig. 32/33: Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
+            thesis: "0.4 vs 0.24".into(),
+            ours: format!("{} vs {}", fmt(qs1, 3), fmt(qs3, 3)),
+            criterion: "3 waves < 1 wave".into(),
+            pass: eval(qs3 < qs1, finite_all(&[qs1, qs3])),
+        },
+        Check {
+            figure: "Fig. 32/33: Q_slip/Q_strain, 1 wave vs 3 waves (fit `both`)".into(),
+            thesis: "2 vs 0.92".into(),
+            ours: format!("{} vs {}", fmt(r1, 2), fmt(r3, 2)),
+            criterion: "1 wave > 3 waves (more slip with one wave)".into(),
+            pass: eval(r1 > r3, finite_all(&[r1, r3])),
+        },
+    ]
+}
+
+/// ch. 10.1: the 1-wave simulation's peak strain against eq. 6-7's prediction.
+fn peak_strain_check(one_wave: Option<SimSummary>) -> Check {
+    let (peak, predicted) = one_wave.map_or((f64::NAN, f64::NAN), |s| {
         (s.peak_strain, s.predicted_peak_strain)
     });
-    out.push(Check {
+    Check {
         figure: "ch. 10.1: peak strain, 1 wave, against eq. 6-7".into(),
         thesis: "1.8 vs 4.2".into(),
         ours: format!("{} vs {}", fmt(peak, 2), fmt(predicted, 2)),
         criterion: "measured < predicted".into(),
         pass: eval(peak < predicted, finite_all(&[peak, predicted])),
-    });
-    let fixture = runs
-        .iter()
-        .find(|r| r.kind == SourceKind::Trial && r.id == DEFAULT_FIXTURE);
+    }
+}
+
+/// ch. 10.2: the default fixture's speed, predicted by its fit against measured.
+fn fixture_speed_check(fixture: Option<&CompareRun>) -> Check {
     let measured = fixture.map_or(f64::NAN, |r| r.mean_speed_mps * 60.0);
     let predicted = fixture
         .and_then(|r| r.fit("both"))
         .and_then(|f| f.model_speed_mps)
         .map_or(f64::NAN, |v| v * 60.0);
-    out.push(Check {
+    Check {
         figure: format!(
             "ch. 10.2: second prototype speed, predicted (fit `both`) vs measured (m/min; fixture {DEFAULT_FIXTURE})"
         ),
@@ -361,11 +392,15 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
             (predicted / measured - 1.0).abs() < 0.2,
             finite_all(&[predicted, measured]),
         ),
-    });
+    }
+}
+
+/// Fig. 36 left: the default fixture's Q_strain and Q_slip without the clipping plane.
+fn fixture_slip_check(fixture: Option<&CompareRun>) -> Check {
     let (qs, qp) = both_q(fixture);
     // A slip factor below 0 is no slip at all but a body pushed forward: the check must be
     // able to fail on it (it passed with Q_slip = -0.037 when it only asked Q_slip < Q_strain).
-    out.push(Check {
+    Check {
         figure: format!(
             "Fig. 36 left: second prototype Q_strain, Q_slip (fit `both`; fixture {DEFAULT_FIXTURE}, synthetic: truth 0.54, 0.09 with a 0.35 clipping plane)"
         ),
@@ -373,7 +408,11 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
         ours: format!("{}, {}", fmt(qs, 3), fmt(qp, 3)),
         criterion: "0 <= Q_slip < Q_strain (some slip, less than the strain loss)".into(),
         pass: eval((0.0..qs).contains(&qp), finite_all(&[qs, qp])),
-    });
+    }
+}
+
+/// Fig. 36 right: the default fixture's Q_slip with the clipping plane.
+fn fixture_clip_check(fixture: Option<&CompareRun>) -> Check {
     let (cs, cp) = fixture
         .and_then(|r| r.fit("both_clip"))
         .filter(|f| f.failure.is_none())
@@ -383,7 +422,7 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
                 f.q_slip.map_or(f64::NAN, |e| e.value),
             )
         });
-    out.push(Check {
+    Check {
         figure: format!(
             "Fig. 36 right: Q_slip with the clipping plane (fit `both_clip`, fixture {DEFAULT_FIXTURE})"
         ),
@@ -391,8 +430,7 @@ pub fn checks(simulations: &[(usize, Option<SimSummary>)], runs: &[CompareRun]) 
         ours: format!("{} (Q_strain {})", fmt(cp, 3), fmt(cs, 3)),
         criterion: "0 <= Q_slip < Q_strain".into(),
         pass: eval((0.0..cs).contains(&cp), finite_all(&[cs, cp])),
-    });
-    out
+    }
 }
 
 /// `reproduce.md`.

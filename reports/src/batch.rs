@@ -96,8 +96,35 @@ type Column<'a> = (String, Box<dyn Fn(&BatchRow) -> Option<f64> + 'a>, usize);
 
 /// The batch report as a self-contained HTML page.
 pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
+    let rows = sorted_rows(report);
+    let variants = variant_names(&rows);
+    let columns = numeric_columns(&rows, &variants);
+    let trials = trials_table(&rows, &columns);
+    let failures = failures_table(&rows);
+    let (q_strain, q_slip) = q_distributions(&rows, &variants)?;
+    let speed = speed_distribution(&rows)?;
+    let page = BatchPage {
+        title: batch_title(report),
+        subtitle: batch_subtitle(&rows),
+        trials,
+        failures,
+        q_strain,
+        q_slip,
+        speed,
+    };
+    page::render("batch.html", &page)
+}
+
+/// The trials sorted by id.
+fn sorted_rows(report: &BatchReport) -> Vec<&BatchRow> {
     let mut rows: Vec<&BatchRow> = report.rows.iter().collect();
     rows.sort_by(|a, b| a.summary.id.cmp(&b.summary.id));
+    rows
+}
+
+/// The fitted variants of any trial: those of [`VARIANT_ORDER`] in that order, then the
+/// others alphabetically.
+fn variant_names(rows: &[&BatchRow]) -> Vec<String> {
     let mut variants: Vec<String> = VARIANT_ORDER
         .iter()
         .filter(|v| rows.iter().any(|r| r.summary.fits.contains_key(**v)))
@@ -112,8 +139,13 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
     others.sort();
     others.dedup();
     variants.extend(others);
+    variants
+}
 
-    let mut columns: Vec<Column<'_>> = vec![
+/// The numeric columns of the trials table: the motion numbers, then per variant each
+/// fitted value that some trial has.
+fn numeric_columns(rows: &[&BatchRow], variants: &[String]) -> Vec<Column<'static>> {
+    let mut columns: Vec<Column<'static>> = vec![
         (
             "frames".into(),
             Box::new(|r: &BatchRow| r.summary.frames.map(|f| f as f64)),
@@ -140,7 +172,7 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
             3,
         ),
     ];
-    for v in &variants {
+    for v in variants {
         for (field, header, scale, digits) in [
             ("q_strain", "Q_strain", 1.0, 4),
             ("q_slip", "Q_slip", 1.0, 4),
@@ -157,46 +189,68 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
             }
         }
     }
+    columns
+}
+
+/// The trials table: one row per trial, then min/median/max footers.
+fn trials_table(rows: &[&BatchRow], columns: &[Column<'_>]) -> Table {
     let mut headers: Vec<&str> = vec!["trial", "status"];
     headers.extend(columns.iter().map(|c| c.0.as_str()));
     headers.push("warnings");
     let mut trials = Table::new("trials", &headers, "No trials.");
-    for r in &rows {
-        let mut cells = vec![
-            Cell {
-                href: r.report_href.as_deref().and_then(relative_href),
-                ..Cell::text(r.summary.id.clone())
-            },
-            Cell::text(if r.summary.is_failed() {
-                "failed"
-            } else {
-                "ok"
-            }),
-        ];
-        cells.extend(
-            columns
-                .iter()
-                .map(|(_, f, d)| Cell::num(f(r).map_or("-".into(), |v| num(v, *d)))),
-        );
-        cells.push(Cell::text(r.summary.warnings.clone()));
-        trials.rows.push(cells);
+    for r in rows {
+        trials.rows.push(trial_row(r, columns));
     }
     if !rows.is_empty() {
-        for (label, pick) in [("min", 0usize), ("median", 1), ("max", 2)] {
-            let mut cells = vec![Cell::text(label), Cell::text("")];
-            for (_, f, d) in &columns {
-                let values: Vec<f64> = rows.iter().filter_map(|r| f(r)).collect();
-                let v = match pick {
-                    0 => plot::finite_range(values.iter().copied()).map(|r| r.0),
-                    1 => plot::median(&values),
-                    _ => plot::finite_range(values.iter().copied()).map(|r| r.1),
-                };
-                cells.push(Cell::num(v.map_or("-".into(), |v| num(v, *d))));
-            }
-            cells.push(Cell::text(""));
-            trials.foot.push(cells);
-        }
+        trials.foot = summary_footers(rows, columns);
     }
+    trials
+}
+
+/// One trial's row: id (linked to its report), status, the columns and its warnings.
+fn trial_row(r: &BatchRow, columns: &[Column<'_>]) -> Vec<Cell> {
+    let mut cells = vec![
+        Cell {
+            href: r.report_href.as_deref().and_then(relative_href),
+            ..Cell::text(r.summary.id.clone())
+        },
+        Cell::text(if r.summary.is_failed() {
+            "failed"
+        } else {
+            "ok"
+        }),
+    ];
+    cells.extend(
+        columns
+            .iter()
+            .map(|(_, f, d)| Cell::num(f(r).map_or("-".into(), |v| num(v, *d)))),
+    );
+    cells.push(Cell::text(r.summary.warnings.clone()));
+    cells
+}
+
+/// The footer rows: minimum, median and maximum of each column over the trials.
+fn summary_footers(rows: &[&BatchRow], columns: &[Column<'_>]) -> Vec<Vec<Cell>> {
+    let mut foot = Vec::new();
+    for (label, pick) in [("min", 0usize), ("median", 1), ("max", 2)] {
+        let mut cells = vec![Cell::text(label), Cell::text("")];
+        for (_, f, d) in columns {
+            let values: Vec<f64> = rows.iter().filter_map(|r| f(r)).collect();
+            let v = match pick {
+                0 => plot::finite_range(values.iter().copied()).map(|r| r.0),
+                1 => plot::median(&values),
+                _ => plot::finite_range(values.iter().copied()).map(|r| r.1),
+            };
+            cells.push(Cell::num(v.map_or("-".into(), |v| num(v, *d))));
+        }
+        cells.push(Cell::text(""));
+        foot.push(cells);
+    }
+    foot
+}
+
+/// The failures table: id, source and error of each failed trial.
+fn failures_table(rows: &[&BatchRow]) -> Table {
     let mut failures = Table::new("failures", &["trial", "source", "error"], "No failures.");
     for r in rows.iter().filter(|r| r.summary.is_failed()) {
         failures.rows.push(vec![
@@ -210,61 +264,76 @@ pub fn batch_html(report: &BatchReport) -> Result<String, ReportError> {
             ),
         ]);
     }
-    let groups = |field: &str| -> Vec<(String, Vec<f64>)> {
-        variants
-            .iter()
-            .map(|v| {
-                (
-                    v.clone(),
-                    rows.iter()
-                        .filter_map(|r| r.summary.fit(v, field))
-                        .collect::<Vec<_>>(),
-                )
-            })
-            .filter(|(_, vals)| !vals.is_empty())
-            .collect()
-    };
+    failures
+}
+
+/// The finite values of `field` per variant, leaving out variants without any.
+fn fit_groups(rows: &[&BatchRow], variants: &[String], field: &str) -> Vec<(String, Vec<f64>)> {
+    variants
+        .iter()
+        .map(|v| {
+            (
+                v.clone(),
+                rows.iter()
+                    .filter_map(|r| r.summary.fit(v, field))
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .filter(|(_, vals)| !vals.is_empty())
+        .collect()
+}
+
+/// The strip plots of Q_strain and Q_slip, one row per fitted variant.
+fn q_distributions(
+    rows: &[&BatchRow],
+    variants: &[String],
+) -> Result<(Figure, Figure), ReportError> {
     let q_strain = plot::strip_plot(
         "q-strain-distribution",
         "Q_strain per trial (dots) and its median (bar), one row per fitted variant.",
         "Q_strain (-)",
-        &groups("q_strain"),
+        &fit_groups(rows, variants, "q_strain"),
     )?;
     let q_slip = plot::strip_plot(
         "q-slip-distribution",
         "Q_slip per trial (dots) and its median (bar), one row per fitted variant.",
         "Q_slip (-)",
-        &groups("q_slip"),
+        &fit_groups(rows, variants, "q_slip"),
     )?;
+    Ok((q_strain, q_slip))
+}
+
+/// The histogram of the trials' mean speeds, m/min.
+fn speed_distribution(rows: &[&BatchRow]) -> Result<Figure, ReportError> {
     let speeds: Vec<f64> = rows
         .iter()
         .filter_map(|r| r.summary.speed_mps)
         .map(|v| v * 60.0)
         .collect();
-    let speed = plot::histogram(
+    plot::histogram(
         "speed-distribution",
         "Mean speed of the trials.",
         "mean speed (m/min)",
         &speeds,
-    )?;
+    )
+}
+
+/// `Batch <title>`, or `Batch` without a title.
+fn batch_title(report: &BatchReport) -> String {
+    if report.title.is_empty() {
+        "Batch".into()
+    } else {
+        format!("Batch {}", report.title)
+    }
+}
+
+/// Counts of trials, ok and failed.
+fn batch_subtitle(rows: &[&BatchRow]) -> String {
     let n_failed = rows.iter().filter(|r| r.summary.is_failed()).count();
-    let page = BatchPage {
-        title: if report.title.is_empty() {
-            "Batch".into()
-        } else {
-            format!("Batch {}", report.title)
-        },
-        subtitle: format!(
-            "{} trials, {} ok, {} failed.",
-            rows.len(),
-            rows.len() - n_failed,
-            n_failed
-        ),
-        trials,
-        failures,
-        q_strain,
-        q_slip,
-        speed,
-    };
-    page::render("batch.html", &page)
+    format!(
+        "{} trials, {} ok, {} failed.",
+        rows.len(),
+        rows.len() - n_failed,
+        n_failed
+    )
 }

@@ -91,6 +91,29 @@ struct ComparisonPage {
 
 /// The comparison report as a self-contained HTML page.
 pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError> {
+    let runs = runs_table(report);
+    let fits = fits_table(report);
+    let [
+        head_position,
+        head_velocity,
+        head_position_cycles,
+        head_velocity_cycles,
+    ] = head_plots(report)?;
+    let page = ComparisonPage {
+        title: comparison_title(report),
+        subtitle: comparison_subtitle(report),
+        runs,
+        fits,
+        head_position,
+        head_velocity,
+        head_position_cycles,
+        head_velocity_cycles,
+    };
+    page::render("comparison.html", &page)
+}
+
+/// The comparison table: one row per run with its motion numbers.
+fn runs_table(report: &ComparisonReport) -> Table {
     let mut runs = Table::new(
         "comparison",
         &[
@@ -107,20 +130,6 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
             "mean activation (%)",
         ],
         "No runs.",
-    );
-    let mut fits = Table::new(
-        "comparison-fits",
-        &[
-            "run",
-            "variant",
-            "status",
-            "Q_strain",
-            "Q_slip",
-            "eps_floor (clipping plane)",
-            "RMSE x (mm)",
-            "RMSE v (mm/s)",
-        ],
-        "No fits.",
     );
     for r in &report.runs {
         runs.rows.push(vec![
@@ -139,6 +148,28 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
             Cell::num(num(r.slip_fraction * 100.0, 1)),
             Cell::num(opt(r.mean_activation_percent, 1, 1.0)),
         ]);
+    }
+    runs
+}
+
+/// The fits table: one row per run and fitted variant; a variant that did not converge
+/// shows its reason.
+fn fits_table(report: &ComparisonReport) -> Table {
+    let mut fits = Table::new(
+        "comparison-fits",
+        &[
+            "run",
+            "variant",
+            "status",
+            "Q_strain",
+            "Q_slip",
+            "eps_floor (clipping plane)",
+            "RMSE x (mm)",
+            "RMSE v (mm/s)",
+        ],
+        "No fits.",
+    );
+    for r in &report.runs {
         for f in &r.fits {
             let mut cells = vec![Cell::text(r.id.clone()), Cell::text(f.variant.clone())];
             match &f.failure {
@@ -158,8 +189,13 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
             fits.rows.push(cells);
         }
     }
-    // Positions relative to each run's first finite sample, so runs share one axis (Fig. 31).
-    let displacement: Vec<Vec<f64>> = report
+    fits
+}
+
+/// Head positions relative to each run's first finite sample, so runs share one axis
+/// (Fig. 31).
+fn displacements(report: &ComparisonReport) -> Vec<Vec<f64>> {
+    report
         .runs
         .iter()
         .map(|r| {
@@ -171,8 +207,13 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
                 .unwrap_or(0.0);
             r.head_x_m.iter().map(|x| x - x0).collect()
         })
-        .collect();
-    let cycles: Vec<Vec<f64>> = report
+        .collect()
+}
+
+/// Times in cycles from each run's first finite sample; NaN for a run without a positive
+/// cycle time.
+fn times_in_cycles(report: &ComparisonReport) -> Vec<Vec<f64>> {
+    report
         .runs
         .iter()
         .map(|r| {
@@ -194,7 +235,14 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
                 })
                 .collect()
         })
-        .collect();
+        .collect()
+}
+
+/// Head displacement and velocity of all runs overlaid, over time and over time in
+/// cycles: `[position, velocity, position in cycles, velocity in cycles]`.
+fn head_plots(report: &ComparisonReport) -> Result<[Figure; 4], ReportError> {
+    let displacement = displacements(report);
+    let cycles = times_in_cycles(report);
     let time: Vec<&[f64]> = report.runs.iter().map(|r| r.time_s.as_slice()).collect();
     let vel: Vec<&[f64]> = report
         .runs
@@ -239,33 +287,40 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
         },
         &overlay(report, &cyc, &vel),
     )?;
-    let page = ComparisonPage {
-        title: if report.title.is_empty() {
-            "Comparison".into()
-        } else {
-            report.title.clone()
-        },
-        subtitle: format!(
-            "{} runs: {} trials, {} simulations, {} controller runs.",
-            report.runs.len(),
-            count(report, SourceKind::Trial),
-            count(report, SourceKind::Simulation),
-            count(report, SourceKind::Controller)
-        ),
-        runs,
-        fits,
+    Ok([
         head_position,
         head_velocity,
         head_position_cycles,
         head_velocity_cycles,
-    };
-    page::render("comparison.html", &page)
+    ])
 }
 
+/// The report's title, `Comparison` without one.
+fn comparison_title(report: &ComparisonReport) -> String {
+    if report.title.is_empty() {
+        "Comparison".into()
+    } else {
+        report.title.clone()
+    }
+}
+
+/// Counts of runs by source kind.
+fn comparison_subtitle(report: &ComparisonReport) -> String {
+    format!(
+        "{} runs: {} trials, {} simulations, {} controller runs.",
+        report.runs.len(),
+        count(report, SourceKind::Trial),
+        count(report, SourceKind::Simulation),
+        count(report, SourceKind::Controller)
+    )
+}
+
+/// Runs of source kind `kind`.
 fn count(report: &ComparisonReport, kind: SourceKind) -> usize {
     report.runs.iter().filter(|r| r.kind == kind).count()
 }
 
+/// One line per run (in the run's category colour) of `ys[i]` over `xs[i]`.
 fn overlay<'a>(report: &ComparisonReport, xs: &[&'a [f64]], ys: &[&'a [f64]]) -> Vec<Line<'a>> {
     report
         .runs

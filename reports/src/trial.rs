@@ -148,9 +148,44 @@ pub(crate) fn column_span(time_s: &[f64]) -> (f64, f64) {
     }
 }
 
+/// The view model of a trial page: one step per part of the page, in page order.
 pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, ReportError> {
     let s = &r.summary;
     let t = &r.time_s;
+    let notes = frame_notes(t);
+    let trajectories = trajectory_plot(r)?;
+    let span = column_span(t);
+    let strain_kymograph = strain_kymograph(r, span)?;
+    let contact_kymograph = contact_kymograph(r, span)?;
+    let (head_position, head_velocity) = head_plots(r)?;
+    let variant_fits = variant_fit_plots(r)?;
+    let measured_strain = measured_strain_plot(r)?;
+    Ok(TrialPage {
+        title: format!("{kind} {}", s.trial_id),
+        subtitle: trial_subtitle(s),
+        notes,
+        motion: motion_table(s),
+        warnings: s.warnings.clone(),
+        trajectories,
+        strain_kymograph,
+        contact_kymograph,
+        head_position,
+        head_velocity,
+        variant_fits,
+        measured_strain,
+        fits: fit_table(&s.fits, s.reference),
+        fit_note: fit_note(s),
+        confidence: s.confidence.as_ref().map(confidence_table),
+        tracking: match (&s.tracking, &r.tracking) {
+            (Some(summary), Some(frames)) => Some(tracking_page(summary, frames, t)?),
+            _ => None,
+        },
+        metadata: Table::key_value("metadata", ["key", "value"], &s.metadata, "No metadata."),
+    })
+}
+
+/// The page notes on the time axis: a warning when there are fewer than two frames.
+fn frame_notes(t: &[f64]) -> Vec<String> {
     let mut notes = Vec::new();
     if t.len() < 2 {
         notes.push(format!(
@@ -158,20 +193,47 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
             t.len()
         ));
     }
+    notes
+}
+
+/// The subtitle under the title: frames, duration, markers head to tail and the source.
+fn trial_subtitle(s: &TrialSummary) -> String {
+    format!(
+        "{} frames over {} s; {} markers head to tail: {}. Source: {}",
+        s.n_frames,
+        num(s.duration_s, 2),
+        s.markers.len(),
+        s.markers.join(", "),
+        s.source
+    )
+}
+
+/// Name of marker `i`: its name in the summary, else `marker <i + 1>`.
+fn marker_name(s: &TrialSummary, i: usize) -> String {
+    s.markers
+        .get(i)
+        .cloned()
+        .unwrap_or_else(|| format!("marker {}", i + 1))
+}
+
+/// The marker trajectories: x over time, one line per marker, head first.
+fn trajectory_plot(r: &TrialReport) -> Result<Figure, ReportError> {
+    let t = &r.time_s;
     let n_markers = r.x_m.len();
-    let marker_name = |i: usize| {
-        s.markers
-            .get(i)
-            .cloned()
-            .unwrap_or_else(|| format!("marker {}", i + 1))
-    };
     let lines: Vec<Line<'_>> = r
         .x_m
         .iter()
         .enumerate()
-        .map(|(i, x)| Line::new(marker_name(i), t, x, ordered_colour(i, n_markers)))
+        .map(|(i, x)| {
+            Line::new(
+                marker_name(&r.summary, i),
+                t,
+                x,
+                ordered_colour(i, n_markers),
+            )
+        })
         .collect();
-    let trajectories = plot::line_plot(
+    plot::line_plot(
         "marker-trajectories",
         "Marker x over time, one line per marker (head first, dark to light).",
         Axes {
@@ -179,34 +241,43 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
             y: "x (m)",
         },
         &lines,
-    )?;
-    let span = column_span(t);
-    let strain_kymograph = match Scale::auto(Ramp::Viridis, &r.segment_strain, "strain (-)") {
-        None => Figure::note(
-            "strain-kymograph",
-            "Segment strain over time.",
-            "No finite strain values.",
-        ),
-        Some(scale) => plot::heatmap(&Heatmap {
-            name: "strain-kymograph",
-            caption: "Segment strain (eq. 3-1) over time; segment 1 (head) at the top.",
-            rows: &r.segment_strain,
-            x_range: span,
-            x_desc: "time (s)",
-            y: HeatY::Index {
-                desc: "segment (1 = head)".into(),
-                first_at_top: true,
-            },
-            scale,
-            height: 320,
-        })?,
-    };
+    )
+}
+
+/// The segment strain kymograph (eq. 3-1), or a note when no strain value is finite.
+fn strain_kymograph(r: &TrialReport, span: (f64, f64)) -> Result<Figure, ReportError> {
+    Ok(
+        match Scale::auto(Ramp::Viridis, &r.segment_strain, "strain (-)") {
+            None => Figure::note(
+                "strain-kymograph",
+                "Segment strain over time.",
+                "No finite strain values.",
+            ),
+            Some(scale) => plot::heatmap(&Heatmap {
+                name: "strain-kymograph",
+                caption: "Segment strain (eq. 3-1) over time; segment 1 (head) at the top.",
+                rows: &r.segment_strain,
+                x_range: span,
+                x_desc: "time (s)",
+                y: HeatY::Index {
+                    desc: "segment (1 = head)".into(),
+                    first_at_top: true,
+                },
+                scale,
+                height: 320,
+            })?,
+        },
+    )
+}
+
+/// The ground contact kymograph: contact as 0 (air) or 1 (ground) per marker and frame.
+fn contact_kymograph(r: &TrialReport, span: (f64, f64)) -> Result<Figure, ReportError> {
     let contact: Vec<Vec<f64>> = r
         .contact
         .iter()
         .map(|m| m.iter().map(|&c| f64::from(u8::from(c))).collect())
         .collect();
-    let contact_kymograph = plot::heatmap(&Heatmap {
+    plot::heatmap(&Heatmap {
         name: "contact-kymograph",
         caption: "Ground contact of each marker over time; marker 1 (head) at the top. A column that averages several frames shows contact when the marker touched in at least half of them.",
         rows: &contact,
@@ -218,9 +289,19 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         },
         scale: Scale::binary("ground contact", ["air", "ground"]),
         height: 300,
-    })?;
-    let head_x = r.x_m.first().map_or(&[][..], Vec::as_slice);
-    let mut pos_lines = vec![Line::measured("measured head", t, head_x)];
+    })
+}
+
+/// The measured head position (marker 0), empty when there is no marker.
+fn head_x(r: &TrialReport) -> &[f64] {
+    r.x_m.first().map_or(&[][..], Vec::as_slice)
+}
+
+/// Lines of the head position and head velocity plots: measured first, then each fitted
+/// variant (a variant without a finite position is left out of the position plot).
+fn head_lines(r: &TrialReport) -> (Vec<Line<'_>>, Vec<Line<'_>>) {
+    let t = &r.time_s;
+    let mut pos_lines = vec![Line::measured("measured head", t, head_x(r))];
     let mut vel_lines = vec![Line::measured("measured head", t, &r.head_velocity_mps)];
     for (k, f) in r.fitted.iter().enumerate() {
         let c = colour::category(k);
@@ -239,6 +320,13 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
             c,
         ));
     }
+    (pos_lines, vel_lines)
+}
+
+/// Head position and head velocity, measured against every fitted variant (Fig. 32, 33,
+/// 36); both say so when no variant converged.
+fn head_plots(r: &TrialReport) -> Result<(Figure, Figure), ReportError> {
+    let (pos_lines, vel_lines) = head_lines(r);
     let no_fit = r.fitted.is_empty();
     let mut head_position = plot::line_plot(
         "head-position",
@@ -260,53 +348,72 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
     )?;
     if no_fit {
         for f in [&mut head_position, &mut head_velocity] {
-            let extra = "No fitted variant converged: measured data only.";
-            f.note = Some(
-                f.note
-                    .take()
-                    .map_or(extra.into(), |n| format!("{n} {extra}")),
-            );
+            append_note(f, "No fitted variant converged: measured data only.");
         }
     }
-    let variant_fits = r
-        .fitted
+    Ok((head_position, head_velocity))
+}
+
+/// Adds `extra` to the figure's note (after a space), or makes it the note.
+fn append_note(f: &mut Figure, extra: &str) {
+    f.note = Some(
+        f.note
+            .take()
+            .map_or(extra.into(), |n| format!("{n} {extra}")),
+    );
+}
+
+/// One figure per fitted variant: its head position and velocity panels.
+fn variant_fit_plots(r: &TrialReport) -> Result<Vec<Figure>, ReportError> {
+    r.fitted
         .iter()
         .enumerate()
-        .map(|(k, f)| {
-            let c = colour::category(k);
-            let model = format!("model `{}`", f.variant);
-            plot::line_panels(
-                &format!("fit-{}", plot_name(&f.variant)),
-                &format!(
-                    "Variant `{}`: head position (top) and velocity (bottom), measured (dashed black) against the model.",
-                    f.variant
-                ),
-                &[
-                    (
-                        Axes {
-                            x: "time (s)",
-                            y: "head x (m)",
-                        },
-                        vec![
-                            Line::measured("measured head", t, head_x),
-                            Line::new(model.clone(), t, &f.head_x_m, c),
-                        ],
-                    ),
-                    (
-                        Axes {
-                            x: "time (s)",
-                            y: "head velocity (m/s)",
-                        },
-                        vec![
-                            Line::measured("measured head", t, &r.head_velocity_mps),
-                            Line::new(model.clone(), t, &f.head_velocity_mps, c),
-                        ],
-                    ),
+        .map(|(k, f)| variant_fit_plot(r, k, f))
+        .collect::<Result<Vec<_>, _>>()
+}
+
+/// Variant `k`'s figure: head position (top) and velocity (bottom), measured against the
+/// model.
+fn variant_fit_plot(r: &TrialReport, k: usize, f: &FittedCurve) -> Result<Figure, ReportError> {
+    let t = &r.time_s;
+    let c = colour::category(k);
+    let model = format!("model `{}`", f.variant);
+    plot::line_panels(
+        &format!("fit-{}", plot_name(&f.variant)),
+        &format!(
+            "Variant `{}`: head position (top) and velocity (bottom), measured (dashed black) against the model.",
+            f.variant
+        ),
+        &[
+            (
+                Axes {
+                    x: "time (s)",
+                    y: "head x (m)",
+                },
+                vec![
+                    Line::measured("measured head", t, head_x(r)),
+                    Line::new(model.clone(), t, &f.head_x_m, c),
                 ],
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let measured_strain = match &r.measured_strain_velocity_mps {
+            ),
+            (
+                Axes {
+                    x: "time (s)",
+                    y: "head velocity (m/s)",
+                },
+                vec![
+                    Line::measured("measured head", t, &r.head_velocity_mps),
+                    Line::new(model.clone(), t, &f.head_velocity_mps, c),
+                ],
+            ),
+        ],
+    )
+}
+
+/// Head velocity against the measured-strain prediction (eq. 3-10, Fig. 34), or a note
+/// when the measured-strain fit failed.
+fn measured_strain_plot(r: &TrialReport) -> Result<Figure, ReportError> {
+    let t = &r.time_s;
+    Ok(match &r.measured_strain_velocity_mps {
         Some(pred) => plot::line_plot(
             "measured-strain-velocity",
             "Head velocity (dashed black) against the velocity predicted from the measured strain, V_wave (eps - Q_slip) (eq. 3-10, as Fig. 34).",
@@ -324,43 +431,20 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
             "Head velocity against the measured-strain prediction (Fig. 34).",
             "The measured-strain fit did not succeed; see the fit table.",
         ),
-    };
-    Ok(TrialPage {
-        title: format!("{kind} {}", s.trial_id),
-        subtitle: format!(
-            "{} frames over {} s; {} markers head to tail: {}. Source: {}",
-            s.n_frames,
-            num(s.duration_s, 2),
-            s.markers.len(),
-            s.markers.join(", "),
-            s.source
-        ),
-        notes,
-        motion: motion_table(s),
-        warnings: s.warnings.clone(),
-        trajectories,
-        strain_kymograph,
-        contact_kymograph,
-        head_position,
-        head_velocity,
-        variant_fits,
-        measured_strain,
-        fits: fit_table(&s.fits, s.reference),
-        fit_note: [
-            crate::markdown::ESTIMATE_LEGEND.to_owned(),
-            "The clipping plane eps_floor is the strain floor of ch. 10.2.".to_owned(),
-        ]
-        .into_iter()
-        .chain(crate::markdown::stance_notes(&s.fits))
-        .collect::<Vec<_>>()
-        .join(" "),
-        confidence: s.confidence.as_ref().map(confidence_table),
-        tracking: match (&s.tracking, &r.tracking) {
-            (Some(summary), Some(frames)) => Some(tracking_page(summary, frames, t)?),
-            _ => None,
-        },
-        metadata: Table::key_value("metadata", ["key", "value"], &s.metadata, "No metadata."),
     })
+}
+
+/// The note under the fit table: the estimate legend, the clipping plane and the stance
+/// notes of the fits.
+fn fit_note(s: &TrialSummary) -> String {
+    [
+        crate::markdown::ESTIMATE_LEGEND.to_owned(),
+        "The clipping plane eps_floor is the strain floor of ch. 10.2.".to_owned(),
+    ]
+    .into_iter()
+    .chain(crate::markdown::stance_notes(&s.fits))
+    .collect::<Vec<_>>()
+    .join(" ")
 }
 
 /// What `peristalsis track` reports: a tracked video without the analysis after it.

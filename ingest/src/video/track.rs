@@ -20,7 +20,7 @@ use super::link::{LinkedTrack, link};
 use crate::error::IngestError;
 use crate::meta::TrialMeta;
 use crate::winanalyze::{
-    Dialect, LineEnding, Metadata, PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit,
+    Dialect, Metadata, PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit,
     WinAnalyzeExport,
 };
 
@@ -310,27 +310,15 @@ pub fn track_video_with(
     let tracking = &meta.tracking;
     let detect_params = tracking.detect_params();
     let link_params = tracking.link_params(meta.robot.n_actuators);
-    let samples = source.sample(tracking.background_frames)?;
-    let sample_refs: Vec<&GreyFrame> = samples.iter().collect();
-    let bg = background(&sample_refs).ok_or_else(|| IngestError::Video {
-        path: path.to_path_buf(),
-        frame: None,
-        message: "the sampled frames differ in size; expected one frame size".into(),
-    })?;
-    let background_frames = samples.len();
-    drop(samples);
+    let (bg, background_frames) = median_background(path, &source, tracking.background_frames)?;
     let mut warnings = Vec::new();
-    // The median is the static scene only if the markers moved more than their size over the
-    // sampled frames. When it still holds markers (a short clip, a slow robot), subtracting
-    // it would cut holes into them: the band-pass alone removes light and texture then.
-    let ghosts = detect(&bg, None, &detect_params).len();
-    let use_background = ghosts < (link_params.n_markers / 2).max(1);
-    if !use_background {
-        warnings.push(format!(
-            "the background (median of {background_frames} frames over the trial) still shows \
-             {ghosts} markers: they moved less than their size, so no background is subtracted"
-        ));
-    }
+    let use_background = background_is_static(
+        &bg,
+        background_frames,
+        &detect_params,
+        &link_params,
+        &mut warnings,
+    );
     tracing::info!(
         ms = started.elapsed().as_millis() as u64,
         background_frames,
@@ -373,24 +361,8 @@ pub fn track_video_with(
     })?;
     tracing::info!(ms = started.elapsed().as_millis() as u64, "linked");
     let n_decoded = detections.len();
-    let frame_times = if meta.frame_rate_hz.is_some() {
-        FrameTimes::Sidecar
-    } else if source
-        .container_times_s
-        .as_ref()
-        .is_some_and(|t| t.len() == n_decoded)
-    {
-        FrameTimes::Container
-    } else if source.container_rate_hz.is_some() {
-        FrameTimes::ContainerRate
-    } else {
-        // The loader says what is missing (`frame_rate_hz`), as for any export without time.
-        FrameTimes::Missing
-    };
-    let digits = tracks.len().to_string().len().max(2);
-    let markers = (1..=tracks.len())
-        .map(|k| format!("m{k:0digits$}"))
-        .collect();
+    let frame_times = frame_times_source(meta, &source, n_decoded);
+    let markers = marker_names(tracks.len());
     let mut previews = keep.previews.into_inner().unwrap_or_default();
     previews.sort_by_key(|p| p.index);
     Ok(VideoTracking {
@@ -407,6 +379,70 @@ pub fn track_video_with(
     })
 }
 
+/// The median of `count` frames sampled over the trial, and how many were sampled.
+fn median_background(
+    path: &Path,
+    source: &FrameSource,
+    count: usize,
+) -> Result<(GreyFrame, usize), IngestError> {
+    let samples = source.sample(count)?;
+    let sample_refs: Vec<&GreyFrame> = samples.iter().collect();
+    let bg = background(&sample_refs).ok_or_else(|| IngestError::Video {
+        path: path.to_path_buf(),
+        frame: None,
+        message: "the sampled frames differ in size; expected one frame size".into(),
+    })?;
+    Ok((bg, samples.len()))
+}
+
+/// Whether the background is the static scene and can be subtracted (a warning says why
+/// not).
+fn background_is_static(
+    bg: &GreyFrame,
+    background_frames: usize,
+    detect_params: &super::DetectParams,
+    link_params: &super::LinkParams,
+    warnings: &mut Vec<String>,
+) -> bool {
+    // The median is the static scene only if the markers moved more than their size over the
+    // sampled frames. When it still holds markers (a short clip, a slow robot), subtracting
+    // it would cut holes into them: the band-pass alone removes light and texture then.
+    let ghosts = detect(bg, None, detect_params).len();
+    let use_background = ghosts < (link_params.n_markers / 2).max(1);
+    if !use_background {
+        warnings.push(format!(
+            "the background (median of {background_frames} frames over the trial) still shows \
+             {ghosts} markers: they moved less than their size, so no background is subtracted"
+        ));
+    }
+    use_background
+}
+
+/// Where the frame times come from: the sidecar's rate, the container's time stamps (one
+/// per decoded frame), the container's rate, or nowhere.
+fn frame_times_source(meta: &TrialMeta, source: &FrameSource, n_decoded: usize) -> FrameTimes {
+    if meta.frame_rate_hz.is_some() {
+        FrameTimes::Sidecar
+    } else if source
+        .container_times_s
+        .as_ref()
+        .is_some_and(|t| t.len() == n_decoded)
+    {
+        FrameTimes::Container
+    } else if source.container_rate_hz.is_some() {
+        FrameTimes::ContainerRate
+    } else {
+        // The loader says what is missing (`frame_rate_hz`), as for any export without time.
+        FrameTimes::Missing
+    }
+}
+
+/// The tracked markers' names: `m01`, `m02`, ... (more digits beyond 99).
+fn marker_names(count: usize) -> Vec<String> {
+    let digits = count.to_string().len().max(2);
+    (1..=count).map(|k| format!("m{k:0digits$}")).collect()
+}
+
 /// The tracks of `video` as a pixel export for the loader: points `m01` ... with the
 /// detection confidence, frames `0..n`, time from the container unless the sidecar's
 /// `frame_rate_hz` is given, the container's rate as the `Frame rate` line.
@@ -417,13 +453,8 @@ pub fn tracked_export(video: &VideoTracking) -> WinAnalyzeExport {
         .iter()
         .zip(&video.tracks)
         .map(|(name, t)| PointTrack {
-            name: name.clone(),
-            unit: Some(Unit::Px),
-            x: t.x_px.clone(),
-            y: t.y_px.clone(),
             confidence: Some(t.confidence.clone()),
-            individual: None,
-            camera: None,
+            ..PointTrack::new(name.clone(), Some(Unit::Px), t.x_px.clone(), t.y_px.clone())
         })
         .collect();
     let time = match (video.frame_times, &video.source.container_times_s) {
@@ -438,27 +469,20 @@ pub fn tracked_export(video: &VideoTracking) -> WinAnalyzeExport {
         pairs.push(("Frame rate".to_string(), format!("{rate}")));
     }
     WinAnalyzeExport {
-        dialect: Dialect {
-            separator: Separator::Comma,
-            decimal_comma: false,
-            encoding: crate::TextEncoding::Utf8,
-            bom: false,
-            line_ending: LineEnding::Lf,
-            format: TextFormat::Video,
-            unit: Some(Unit::Px),
-            unit_row: false,
-            header_line: 0,
-            header: Vec::new(),
-            metadata: Metadata {
-                title: vec![video.source.kind.describe()],
-                pairs,
-            },
-        },
-        time,
-        frame: Some((0..n as u32).collect()),
-        points,
-        extras: Vec::new(),
-        row_lines: Vec::new(),
         warnings: video.warnings.clone(),
+        ..WinAnalyzeExport::in_memory(
+            Dialect::in_memory(
+                TextFormat::Video,
+                Separator::Comma,
+                Some(Unit::Px),
+                Metadata {
+                    title: vec![video.source.kind.describe()],
+                    pairs,
+                },
+            ),
+            time,
+            Some((0..n as u32).collect()),
+            points,
+        )
     }
 }

@@ -155,10 +155,10 @@ impl Drop for ControllerRun {
     fn drop(&mut self) {
         let data = std::mem::take(&mut self.data);
         // Small recordings are cheap to allocate; keeping them would only hold memory.
-        if data.len() >= 1 << 16 {
-            if let Ok(mut pool) = RECORDING_POOL.lock() {
-                *pool = Some(data);
-            }
+        if data.len() >= 1 << 16
+            && let Ok(mut pool) = RECORDING_POOL.lock()
+        {
+            *pool = Some(data);
         }
     }
 }
@@ -333,7 +333,8 @@ pub(crate) struct Engine {
     /// Spectra of `ELong + i EHoop`, `ILeft + i IHoopLeft`, `IRight + i IHoopRight`,
     /// `lneg + i lpos`.
     spec: [Vec<Complex<f64>>; 4],
-    /// The five inverse FFTs (two convolutions each, see `step_impl`).
+    /// The five inverse FFTs (two convolutions each, see `network_convolutions` and
+    /// `stretch_convolution`).
     out: [Vec<Complex<f64>>; 5],
     /// The six derivatives (sigmoid arguments first), `6 n` values in population order,
     /// one buffer so that the sigmoid runs as one loop.
@@ -601,35 +602,45 @@ impl Engine {
         Ok(())
     }
 
-    /// One appendix step at time `t`. Inlined into [`simd::engine_step`]'s two copies
-    /// (baseline and AVX2 + FMA).
+    /// One appendix step at time `t`, in the order of the module doc. Inlined into
+    /// [`simd::engine_step`]'s two copies (baseline and AVX2 + FMA), and so are its steps.
     #[inline(always)]
-    pub(crate) fn step_impl<F: Fma>(
-        &mut self,
-        t: f64,
-        (wl, wr): (f64, f64),
-        noise: Option<&[f64]>,
-    ) {
-        let n = self.n;
-        let r = self.r;
-        let p = &self.p;
-
-        let (g, sense, any_sense) = self.blend.at(t);
+    pub(crate) fn step_impl<F: Fma>(&mut self, t: f64, wie: (f64, f64), noise: Option<&[f64]>) {
+        let (_, _, any_sense) = self.blend.at(t);
         // With no sensory share anywhere (the open loop) the stretch convolutions are
         // multiplied by zero: skip them (adding the signed zeros they give changes nothing).
-        let sensing = p.sense_strength != 0.0 && any_sense;
+        let sensing = self.p.sense_strength != 0.0 && any_sense;
+        self.stretch_inputs();
+        self.network_convolutions(wie);
+        self.stretch_convolution(sensing);
+        self.sigmoid_arguments(t, wie);
+        self.derivatives::<F>();
+        self.euler_step(noise);
+        self.lml_ends();
+        self.posture::<F>(t);
+    }
 
-        // The stretch inputs.
-        {
-            let [lneg, lpos] = &mut self.tmp;
-            for ((neg, pos), l) in lneg.iter_mut().zip(lpos.iter_mut()).zip(&self.lml) {
-                let v = l - p.lml_offset;
-                *neg = v.min(0.0);
-                *pos = v.max(0.0);
-            }
+    /// The stretch inputs: the negative and positive parts of `LMLNormalized = LML -
+    /// LMLOffset`, into `tmp`.
+    #[inline(always)]
+    fn stretch_inputs(&mut self) {
+        let p = &self.p;
+        let [lneg, lpos] = &mut self.tmp;
+        for ((neg, pos), l) in lneg.iter_mut().zip(lpos.iter_mut()).zip(&self.lml) {
+            let v = l - p.lml_offset;
+            *neg = v.min(0.0);
+            *pos = v.max(0.0);
         }
+    }
+
+    /// The network convolutions of the six populations as FFT convolutions, into the first
+    /// four `out` buffers: 3 forward and 4 inverse FFTs.
+    #[inline(always)]
+    fn network_convolutions(&mut self, (wl, wr): (f64, f64)) {
+        let n = self.n;
+        let p = &self.p;
         let pop = |k: usize| &self.pop[k][..n];
-        let [z_e, z_left, z_right, z_l] = &mut self.spec;
+        let [z_e, z_left, z_right, _] = &mut self.spec;
         let sp = &mut self.spectral;
         sp.forward_pair(pop(EL), pop(EH), z_e);
         sp.forward_pair(pop(IL), pop(IHL), z_left);
@@ -637,8 +648,9 @@ impl Engine {
         // The convolutions stay in their complex buffers, real and imaginary parts read by
         // the derivative loop: `o_e` = Ehat * (ELong, EHoop), `o_inh` = the summed
         // inhibition of (ELong, EHoop), `o_left` = IhatCenter * (ILeft, IHoopLeft),
-        // `o_right` = IhatCenter * (IRight, IHoopRight), `o_stretch` = Ehat * (lneg, lpos).
-        let [o_e, o_inh, o_left, o_right, o_stretch] = &mut self.out;
+        // `o_right` = IhatCenter * (IRight, IHoopRight), `o_stretch` = Ehat * (lneg, lpos)
+        // ([`Engine::stretch_convolution`]).
+        let [o_e, o_inh, o_left, o_right, _] = &mut self.out;
         for ((o, z), k) in o_e.iter_mut().zip(z_e.iter()).zip(&self.k_e) {
             *o = z * k;
         }
@@ -667,6 +679,15 @@ impl Engine {
             *o = z * k;
         }
         sp.inverse(o_right);
+    }
+
+    /// The stretch convolution `o_stretch` = Ehat * (lneg, lpos), the last `out` buffer;
+    /// zeros when no element senses (`sensing` false).
+    #[inline(always)]
+    fn stretch_convolution(&mut self, sensing: bool) {
+        let [_, _, _, z_l] = &mut self.spec;
+        let [_, _, _, _, o_stretch] = &mut self.out;
+        let sp = &mut self.spectral;
         if sensing {
             sp.forward_pair(&self.tmp[0], &self.tmp[1], z_l);
             for ((o, z), k) in o_stretch.iter_mut().zip(z_l.iter()).zip(&self.k_e) {
@@ -676,65 +697,80 @@ impl Engine {
         } else {
             o_stretch.fill(Complex::new(0.0, 0.0));
         }
+    }
 
+    /// The six sigmoid arguments of eq. 8-2, 8-3 (network drive, times the network share
+    /// `g`, plus the sensory drive, times the sensory share, all times `alpha`) into `deriv`,
+    /// in population order.
+    #[inline(always)]
+    fn sigmoid_arguments(&mut self, t: f64, (wl, wr): (f64, f64)) {
+        let n = self.n;
+        let p = &self.p;
+        let (g, sense, _) = self.blend.at(t);
         let (alpha, cpg, ss) = (p.alpha, p.cpg_strength, p.sense_strength);
         // Sigmoid arguments first (a loop LLVM vectorises), then the exponentials, then the
         // derivatives. Every slice is cut to exactly `n` so that the loops carry no bounds
         // checks, which would keep them scalar.
-        {
-            let (g, sense) = (&g[..n], &sense[..n]);
-            let [o_e, o_inh, o_left, o_right, o_stretch] = &self.out;
-            let (o_e, o_inh, o_left, o_right, o_stretch) = (
-                &o_e[..n],
-                &o_inh[..n],
-                &o_left[..n],
-                &o_right[..n],
-                &o_stretch[..n],
-            );
-            let (a_el, rest) = self.deriv.split_at_mut(n);
-            let (a_eh, rest) = rest.split_at_mut(n);
-            let (a_ir, rest) = rest.split_at_mut(n);
-            let (a_il, rest) = rest.split_at_mut(n);
-            let (a_ihr, a_ihl) = rest.split_at_mut(n);
-            let (a_el, a_eh, a_ir, a_il, a_ihr, a_ihl) = (
-                &mut a_el[..n],
-                &mut a_eh[..n],
-                &mut a_ir[..n],
-                &mut a_il[..n],
-                &mut a_ihr[..n],
-                &mut a_ihl[..n],
-            );
-            for i in 0..n {
-                let (c_el, c_eh) = (o_e[i].re, o_e[i].im);
-                let (inh_el, inh_eh) = (o_inh[i].re, o_inh[i].im);
-                let (c_il_c, c_ihl_c) = (o_left[i].re, o_left[i].im);
-                let (c_ir_c, c_ihr_c) = (o_right[i].re, o_right[i].im);
-                let (c_lneg, c_lpos) = (o_stretch[i].re, o_stretch[i].im);
-                // Ehat * LMLNormalized, by linearity.
-                let c_ln = c_lneg + c_lpos;
-                let gi = g[i];
-                let sg = ss * sense[i];
-                let net = cpg * (p.wee_long * gi * c_el - inh_el);
-                let sens = sg * (-p.we_lml * c_ln.min(0.0));
-                a_el[i] = alpha * (net + sens);
+        let (g, sense) = (&g[..n], &sense[..n]);
+        let [o_e, o_inh, o_left, o_right, o_stretch] = &self.out;
+        let (o_e, o_inh, o_left, o_right, o_stretch) = (
+            &o_e[..n],
+            &o_inh[..n],
+            &o_left[..n],
+            &o_right[..n],
+            &o_stretch[..n],
+        );
+        let (a_el, rest) = self.deriv.split_at_mut(n);
+        let (a_eh, rest) = rest.split_at_mut(n);
+        let (a_ir, rest) = rest.split_at_mut(n);
+        let (a_il, rest) = rest.split_at_mut(n);
+        let (a_ihr, a_ihl) = rest.split_at_mut(n);
+        let (a_el, a_eh, a_ir, a_il, a_ihr, a_ihl) = (
+            &mut a_el[..n],
+            &mut a_eh[..n],
+            &mut a_ir[..n],
+            &mut a_il[..n],
+            &mut a_ihr[..n],
+            &mut a_ihl[..n],
+        );
+        for i in 0..n {
+            let (c_el, c_eh) = (o_e[i].re, o_e[i].im);
+            let (inh_el, inh_eh) = (o_inh[i].re, o_inh[i].im);
+            let (c_il_c, c_ihl_c) = (o_left[i].re, o_left[i].im);
+            let (c_ir_c, c_ihr_c) = (o_right[i].re, o_right[i].im);
+            let (c_lneg, c_lpos) = (o_stretch[i].re, o_stretch[i].im);
+            // Ehat * LMLNormalized, by linearity.
+            let c_ln = c_lneg + c_lpos;
+            let gi = g[i];
+            let sg = ss * sense[i];
+            let net = cpg * (p.wee_long * gi * c_el - inh_el);
+            let sens = sg * (-p.we_lml * c_ln.min(0.0));
+            a_el[i] = alpha * (net + sens);
 
-                let net = cpg * (p.wei * gi * c_el - p.wii * c_ir_c);
-                a_ir[i] = alpha * (net + sg * (-wl * c_lneg));
+            let net = cpg * (p.wei * gi * c_el - p.wii * c_ir_c);
+            a_ir[i] = alpha * (net + sg * (-wl * c_lneg));
 
-                let net = cpg * (p.wei * gi * c_el - p.wii * c_il_c);
-                a_il[i] = alpha * (net + sg * (-wr * c_lneg));
+            let net = cpg * (p.wei * gi * c_el - p.wii * c_il_c);
+            a_il[i] = alpha * (net + sg * (-wr * c_lneg));
 
-                let net = cpg * (p.wee_hoop * gi * c_eh - inh_eh);
-                let sens = sg * (p.we_lml * c_ln.max(0.0));
-                a_eh[i] = alpha * (net + sens);
+            let net = cpg * (p.wee_hoop * gi * c_eh - inh_eh);
+            let sens = sg * (p.we_lml * c_ln.max(0.0));
+            a_eh[i] = alpha * (net + sens);
 
-                let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihr_c);
-                a_ihr[i] = alpha * (net + sg * (wl * c_lpos));
+            let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihr_c);
+            a_ihr[i] = alpha * (net + sg * (wl * c_lpos));
 
-                let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihl_c);
-                a_ihl[i] = alpha * (net + sg * (wr * c_lpos));
-            }
+            let net = cpg * (p.wei * gi * c_eh - p.wii * c_ihl_c);
+            a_ihl[i] = alpha * (net + sg * (wr * c_lpos));
         }
+    }
+
+    /// The six derivatives in `deriv`: the sigmoid of each argument minus the population,
+    /// divided by its time constants (`EHoop` by `te`, the others by `ti` and `tau`).
+    #[inline(always)]
+    fn derivatives<F: Fma>(&mut self) {
+        let n = self.n;
+        let p = &self.p;
         for v in self.deriv.iter_mut() {
             *v = sigmoid_with::<F>(*v);
         }
@@ -767,7 +803,14 @@ impl Engine {
                 }
             }
         }
+    }
 
+    /// The Euler update of the six population arrays from `deriv`, with their soft ends,
+    /// noise (`noise`: one step's normals, `None` for the noise-free branch) and clip.
+    #[inline(always)]
+    fn euler_step(&mut self, noise: Option<&[f64]>) {
+        let n = self.n;
+        let p = &self.p;
         // Soft ends, Euler step, noise and clipping in one pass per array, in the printed
         // order for each element: `x BoundaryCondLR` (ELong and EHoop), `+ x' dt`,
         // `+ sqrt(dt) N n`, `min(max(., MinOutput), MaxOutput)`.
@@ -793,6 +836,14 @@ impl Engine {
                 (false, false) => integrate::<false, false>(args),
             }
         }
+    }
+
+    /// The soft ends and the clip of `LML`'s two end elements.
+    #[inline(always)]
+    fn lml_ends(&mut self) {
+        let n = self.n;
+        let p = &self.p;
+        let hi = p.max_output;
         // HML is recomputed from the new LML below, and of LML only the two end elements
         // survive the posture: the soft ends and the clip are applied to those alone.
         for i in [0, n - 1] {
@@ -805,7 +856,16 @@ impl Engine {
             }
             self.lml[i] = v;
         }
+    }
 
+    /// The quasi-static posture (eq. 8-4 to 8-6): `LML` of elements 2..n-1 from the
+    /// look-up table (at least `min_length` where the tube schedule applies), the spatial
+    /// smoothing `LML = conv(LML, Ehat, 'same')`, and `HML` from `LML`.
+    #[inline(always)]
+    fn posture<F: Fma>(&mut self, t: f64) {
+        let n = self.n;
+        let r = self.r;
+        let p = &self.p;
         // Posture of elements 2..n-1 from the look-up table, then the spatial smoothing.
         let post = &mut self.post;
         post[r] = self.lml[0];

@@ -220,13 +220,19 @@ impl ControllerParams {
 
     /// Checks every parameter; names the first one out of range.
     pub fn validate(&self) -> Result<(), ControllerError> {
-        let bad = |name: &'static str, value: f64, expected: &'static str| {
-            Err(ControllerError::InvalidParameter {
-                name,
-                value,
-                expected,
-            })
-        };
+        self.validate_sizes()?;
+        self.validate_finite()?;
+        self.validate_signs()?;
+        self.validate_ranges()?;
+        self.blend.validate(self.worm_length)?;
+        self.wie_schedule.validate()?;
+        self.tube.validate(self.worm_length)?;
+        Ok(())
+    }
+
+    /// The sizes: body length, kernel radius, circumcision, soft-end spread, look-up
+    /// resolution and the first decrement element.
+    fn validate_sizes(&self) -> Result<(), ControllerError> {
         let r = self.excitatory_radius;
         if self.worm_length < 2 * r + 2 || self.worm_length > 100_000 {
             return bad(
@@ -254,6 +260,11 @@ impl ControllerParams {
         if self.dec_start == 0 {
             return bad("dec_start", 0.0, ">= 1 (1-based element)");
         }
+        Ok(())
+    }
+
+    /// Every real parameter is a finite number.
+    fn validate_finite(&self) -> Result<(), ControllerError> {
         let finite: [(&'static str, f64); 35] = [
             ("alpha", self.alpha),
             ("wee_long", self.wee_long),
@@ -299,6 +310,12 @@ impl ControllerParams {
         if !self.init_hml.is_finite() {
             return bad("init_hml", self.init_hml, "a finite number");
         }
+        Ok(())
+    }
+
+    /// The spreads, time constants, time step and spring constant are positive, the noise
+    /// amplitudes not negative.
+    fn validate_signs(&self) -> Result<(), ControllerError> {
         for (name, v) in [
             ("espread", self.espread),
             ("ispread", self.ispread),
@@ -319,6 +336,13 @@ impl ControllerParams {
         if self.ni < 0.0 {
             return bad("ni", self.ni, ">= 0");
         }
+        Ok(())
+    }
+
+    /// The ranges: output clip, decrement profile, rest and minimum length, and the kernel
+    /// offsets within the kernel radius.
+    fn validate_ranges(&self) -> Result<(), ControllerError> {
+        let r = self.excitatory_radius;
         if self.min_output >= self.max_output {
             return bad("min_output", self.min_output, "< max_output");
         }
@@ -353,9 +377,15 @@ impl ControllerParams {
                 return bad(name, v, "|offset| <= excitatory_radius");
             }
         }
-        self.blend.validate(self.worm_length)?;
-        self.wie_schedule.validate()?;
-        self.tube.validate(self.worm_length)?;
         Ok(())
     }
+}
+
+/// The error naming parameter `name`, its `value` and what was `expected`.
+fn bad(name: &'static str, value: f64, expected: &'static str) -> Result<(), ControllerError> {
+    Err(ControllerError::InvalidParameter {
+        name,
+        value,
+        expected,
+    })
 }

@@ -82,7 +82,39 @@ pub(crate) fn measures_from(
     margin: usize,
     opts: &WaveOptions,
 ) -> Result<WaveMeasures, ControllerError> {
+    check_window(time.len(), n, margin, opts)?;
     let rows = time.len();
+    let lo = margin;
+    let hi = n - margin;
+    let m = hi - lo;
+    let span = time[rows - 1] - time[0];
+
+    let series = centred_series(data, rows, n, lo, m);
+    let f0 = temporal_frequency(&series, time, m);
+    let moving = f0 * span >= 1.0;
+    let signed = if moving {
+        travel_sign(&series, time, m, f0)
+    } else {
+        0.0
+    };
+    let spatial = spatial_frequency(data, rows, n, lo, m, opts);
+    let speed = if spatial > 0.0 { signed / spatial } else { 0.0 };
+    Ok(WaveMeasures {
+        temporal_frequency: signed,
+        spatial_frequency: spatial,
+        wave_speed: speed,
+        wave_speed_elements: speed * n as f64,
+    })
+}
+
+/// Whether `rows` rows of `n` elements, `margin` cut at each end, and the options can be
+/// measured: at least 20 rows, 8 elements and a valid wavenumber range.
+fn check_window(
+    rows: usize,
+    n: usize,
+    margin: usize,
+    opts: &WaveOptions,
+) -> Result<(), ControllerError> {
     if rows < 20 {
         return Err(ControllerError::InsufficientData(format!(
             "wave measures need at least 20 rows after the transients, got {rows}"
@@ -100,12 +132,12 @@ pub(crate) fn measures_from(
             expected: "0 < k_min < k_max and spatial_stride >= 1",
         });
     }
-    let lo = margin;
-    let hi = n - margin;
-    let m = hi - lo;
-    let span = time[rows - 1] - time[0];
+    Ok(())
+}
 
-    // Per-element mean-removed series, stored element-major.
+/// The mean-removed series of the `m` interior elements from `lo` on, stored
+/// element-major (`rows` values each).
+fn centred_series(data: &[f64], rows: usize, n: usize, lo: usize, m: usize) -> Vec<f64> {
     let mut series = vec![0.0; m * rows];
     for e in 0..m {
         let col = &mut series[e * rows..(e + 1) * rows];
@@ -117,7 +149,14 @@ pub(crate) fn measures_from(
             *c -= mean;
         }
     }
+    series
+}
 
+/// The temporal frequency `f0`: upward crossings of each element's series with hysteresis
+/// (`+-0.1` of its standard deviation), cycles per unit `t` averaged over the `m` elements
+/// (an element with fewer than two crossings, or flat, counts as 0).
+fn temporal_frequency(series: &[f64], time: &[f64], m: usize) -> f64 {
+    let rows = time.len();
     let mut freq_sum = 0.0;
     for e in 0..m {
         let col = &series[e * rows..(e + 1) * rows];
@@ -142,39 +181,51 @@ pub(crate) fn measures_from(
             freq_sum += (crossings.len() - 1) as f64 / (last - first);
         }
     }
-    let f0 = freq_sum / m as f64;
-    let moving = f0 * span >= 1.0;
+    freq_sum / m as f64
+}
 
-    let mut signed = 0.0;
-    if moving {
-        let w = std::f64::consts::TAU * f0;
-        let (mut zr_prev, mut zi_prev) = (0.0, 0.0);
-        let (mut pr, mut pi) = (0.0, 0.0);
-        for e in 0..m {
-            let col = &series[e * rows..(e + 1) * rows];
-            let (mut zr, mut zi) = (0.0, 0.0);
-            let (mut sn, mut cs) = (w * time[0]).sin_cos();
-            let (dsn, dcs) = (w * (time[1] - time[0])).sin_cos();
-            for &x in col {
-                zr += x * cs;
-                zi -= x * sn;
-                let c_next = cs * dcs - sn * dsn;
-                sn = sn * dcs + cs * dsn;
-                cs = c_next;
-            }
-            if e > 0 {
-                // Z_e conj(Z_{e-1})
-                pr += zr * zr_prev + zi * zi_prev;
-                pi += zi * zr_prev - zr * zi_prev;
-            }
-            zr_prev = zr;
-            zi_prev = zi;
+/// `f0` signed by the direction of travel: the mean neighbour phase step at `f0` (a
+/// single-frequency DFT of each element) is positive toward the tail, which is `+`.
+fn travel_sign(series: &[f64], time: &[f64], m: usize, f0: f64) -> f64 {
+    let rows = time.len();
+    let w = std::f64::consts::TAU * f0;
+    let (mut zr_prev, mut zi_prev) = (0.0, 0.0);
+    let (mut pr, mut pi) = (0.0, 0.0);
+    for e in 0..m {
+        let col = &series[e * rows..(e + 1) * rows];
+        let (mut zr, mut zi) = (0.0, 0.0);
+        let (mut sn, mut cs) = (w * time[0]).sin_cos();
+        let (dsn, dcs) = (w * (time[1] - time[0])).sin_cos();
+        for &x in col {
+            zr += x * cs;
+            zi -= x * sn;
+            let c_next = cs * dcs - sn * dsn;
+            sn = sn * dcs + cs * dsn;
+            cs = c_next;
         }
-        let step = pi.atan2(pr);
-        // Toward the tail the phase grows with e (positive step): head-to-tail is +.
-        signed = if step > 0.0 { f0 } else { -f0 };
+        if e > 0 {
+            // Z_e conj(Z_{e-1})
+            pr += zr * zr_prev + zi * zi_prev;
+            pi += zi * zr_prev - zr * zi_prev;
+        }
+        zr_prev = zr;
+        zi_prev = zi;
     }
+    let step = pi.atan2(pr);
+    // Toward the tail the phase grows with e (positive step): head-to-tail is +.
+    if step > 0.0 { f0 } else { -f0 }
+}
 
+/// The spatial frequency: the median over every `spatial_stride`-th row of the best-fitting
+/// wavenumber of the interior profile (rows with a flat profile left out; 0 without any).
+fn spatial_frequency(
+    data: &[f64],
+    rows: usize,
+    n: usize,
+    lo: usize,
+    m: usize,
+    opts: &WaveOptions,
+) -> f64 {
     let mut ks = Vec::new();
     let mut profile = vec![0.0; m];
     let xs: Vec<f64> = (0..m).map(|e| (lo + e) as f64 / n as f64).collect();
@@ -186,14 +237,7 @@ pub(crate) fn measures_from(
             ks.push(k);
         }
     }
-    let spatial = median(&mut ks);
-    let speed = if spatial > 0.0 { signed / spatial } else { 0.0 };
-    Ok(WaveMeasures {
-        temporal_frequency: signed,
-        spatial_frequency: spatial,
-        wave_speed: speed,
-        wave_speed_elements: speed * n as f64,
-    })
+    median(&mut ks)
 }
 
 fn median(v: &mut [f64]) -> f64 {

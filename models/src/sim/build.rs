@@ -156,21 +156,50 @@ pub(crate) fn add_spring_pair(
 const GROUND_GROUP: Group = Group::GROUP_1;
 const BODY_GROUP: Group = Group::GROUP_2;
 
-impl Robot {
-    /// Builds the undeformed body (every segment at the relaxed height, strands straight),
-    /// standing on its feet on flat ground at y = 0, head at x = 0.
-    pub(crate) fn build(p: &SimParams) -> Self {
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, -p.gravity_mps2);
-        let ip = &mut world.integration_parameters;
-        ip.dt = p.time_step_s;
-        ip.num_solver_iterations = p.solver_substeps;
-        // Bodies are centimetre-sized: rapier scales its tolerances by this.
-        ip.length_unit = 0.05;
-        // The friction hook must see every step's contacts.
-        ip.contact_recycling = false;
-        ip.static_contact_softness.natural_frequency = p.contact_natural_frequency_hz;
+/// Indices of a segment's bars in [`Robot::bars`] (four per segment, in [`BarSide`] order).
+const FT: usize = 0;
+const BT: usize = 1;
+const FB: usize = 2;
+const BB: usize = 3;
 
+/// A new world with the simulation's gravity, time step, solver and contact settings.
+fn new_world(p: &SimParams) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, -p.gravity_mps2);
+    let ip = &mut world.integration_parameters;
+    ip.dt = p.time_step_s;
+    ip.num_solver_iterations = p.solver_substeps;
+    // Bodies are centimetre-sized: rapier scales its tolerances by this.
+    ip.length_unit = 0.05;
+    // The friction hook must see every step's contacts.
+    ip.contact_recycling = false;
+    ip.static_contact_softness.natural_frequency = p.contact_natural_frequency_hz;
+    world
+}
+
+/// The dimensions of the body as built.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    /// Segments.
+    n: usize,
+    /// Pieces per bar.
+    m: usize,
+    /// Height of a segment, m.
+    h0: f64,
+    /// Length of a segment, m.
+    e0: f64,
+    /// Half the length of a bar piece, m.
+    half_piece: f64,
+    /// Mass of a bar piece, kg.
+    piece_mass: f64,
+    /// Height of the body's axis above the ground, m.
+    axis_y: f64,
+}
+
+impl Layout {
+    /// The dimensions of `p`'s body: segments at the built height, the mass spread evenly
+    /// over the pieces, standing on its feet.
+    fn new(p: &SimParams) -> Self {
         let n = p.n_segments;
         let h0 = p.built_height_m();
         let e0 = p.built_segment_length_m();
@@ -179,9 +208,108 @@ impl Robot {
         let half_piece = 0.5 * bar_len / m as f64;
         let piece_mass = p.total_mass_kg / (4 * n * m) as f64;
         let axis_y = 0.5 * h0 + p.foot_radius_m;
+        Self {
+            n,
+            m,
+            h0,
+            e0,
+            half_piece,
+            piece_mass,
+            axis_y,
+        }
+    }
 
+    /// Front/back node `K_i`.
+    fn k(&self, i: usize) -> Vector {
+        Vector::new(-(i as f64) * self.e0, self.axis_y)
+    }
+
+    /// Top node `T_i`.
+    fn top(&self, i: usize) -> Vector {
+        Vector::new(-(i as f64 + 0.5) * self.e0, self.axis_y + 0.5 * self.h0)
+    }
+
+    /// Foot node `B_i`.
+    fn bottom(&self, i: usize) -> Vector {
+        Vector::new(-(i as f64 + 0.5) * self.e0, self.axis_y - 0.5 * self.h0)
+    }
+
+    /// The start node of `bar` on its first piece.
+    fn start(&self, bar: &Bar) -> BodyPoint {
+        BodyPoint {
+            body: bar.pieces[0],
+            local: Vector::new(-self.half_piece, 0.0),
+        }
+    }
+
+    /// The end node of `bar` on its last piece.
+    fn end(&self, bar: &Bar) -> BodyPoint {
+        BodyPoint {
+            body: bar.pieces[self.m - 1],
+            local: Vector::new(self.half_piece, 0.0),
+        }
+    }
+}
+
+/// Bar `side` ([`FT`], [`BT`], [`FB`], [`BB`]) of segment `seg`.
+fn bar_of(bars: &[Bar], seg: usize, side: usize) -> &Bar {
+    &bars[4 * seg + side]
+}
+
+/// The world while it is built, with the pins and torsional springs added so far.
+struct Assembly<'p> {
+    p: &'p SimParams,
+    world: PhysicsWorld,
+    /// Both ends of every pin joint added.
+    pins: Vec<(BodyPoint, BodyPoint)>,
+    /// The explicit torsional springs added.
+    torsion_springs: Vec<TorsionSpring>,
+    /// Explicit model: implicit damper on every torsional pin, the given damping plus k dt
+    /// (module doc).
+    torsion_damping: f64,
+    /// Lever of the spring pairs, m: a quarter of a bar piece.
+    spring_pair_lever_m: f64,
+}
+
+/// What the bars add: the bars, their piece colliders and every piece, in building order.
+struct BarPieces {
+    bars: Vec<Bar>,
+    bar_colliders: Vec<ColliderHandle>,
+    pieces: Vec<RigidBodyHandle>,
+}
+
+/// What the segments add, one per segment, head first (and `K_0 ..= K_N`).
+struct Segments {
+    feet: Vec<ColliderHandle>,
+    foot_points: Vec<BodyPoint>,
+    actuators: Vec<ImpulseJointHandle>,
+    actuator_ends: Vec<(BodyPoint, BodyPoint)>,
+    k_nodes: Vec<BodyPoint>,
+}
+
+impl<'p> Assembly<'p> {
+    /// An assembly of `world` for `p`'s body.
+    fn new(p: &'p SimParams, world: PhysicsWorld, layout: &Layout) -> Self {
+        let (n, m) = (layout.n, layout.m);
+        let bar_len = p.bar_length_m();
+        Self {
+            p,
+            world,
+            pins: Vec::with_capacity(4 * n * m + 3 * n),
+            torsion_springs: Vec::with_capacity(4 * n * m + 2 * n),
+            torsion_damping: p.torsion_damping_nms_per_rad
+                + p.torsion_stiffness_nm_per_rad * p.time_step_s,
+            spring_pair_lever_m: 0.25 * bar_len / m as f64,
+        }
+    }
+
+    /// The ground: a fixed 2 km slab with its top at y = 0, colliding with the body only,
+    /// its contacts handed to the slip-friction hook.
+    fn add_ground(&mut self) -> ColliderHandle {
+        let p = self.p;
+        let world = &mut self.world;
         let ground_body = world.insert_body(RigidBodyBuilder::fixed());
-        let ground = world.colliders.insert_with_parent(
+        world.colliders.insert_with_parent(
             ColliderBuilder::cuboid(1.0e3, 0.5)
                 .translation(Vector::new(0.0, -0.5))
                 .friction(p.kinetic_friction)
@@ -193,92 +321,91 @@ impl Robot {
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
             ground_body,
             &mut world.bodies,
-        );
-        let body_groups =
-            InteractionGroups::new(BODY_GROUP, GROUND_GROUP, InteractionTestMode::And);
+        )
+    }
 
-        let k = |i: usize| Vector::new(-(i as f64) * e0, axis_y);
-        let top = |i: usize| Vector::new(-(i as f64 + 0.5) * e0, axis_y + 0.5 * h0);
-        let bottom = |i: usize| Vector::new(-(i as f64 + 0.5) * e0, axis_y - 0.5 * h0);
+    /// A pin joint between `a` and `b` (the same world point); `springy` makes it a
+    /// torsional spring of `SimParams::torsion_model` (the spring pair is added after the
+    /// pin).
+    fn pin(&mut self, a: BodyPoint, b: BodyPoint, springy: bool) {
+        let p = self.p;
+        let world = &mut self.world;
+        self.pins.push((a, b));
+        let rot_a = world
+            .bodies
+            .get(a.body)
+            .map_or(0.0, |x| x.rotation().angle());
+        let rot_b = world
+            .bodies
+            .get(b.body)
+            .map_or(0.0, |x| x.rotation().angle());
+        // Frames aligned in world space at construction: joint angle 0 = as built.
+        let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            .local_frame1(Pose::new(a.local, 0.0))
+            .local_frame2(Pose::new(b.local, rot_a - rot_b))
+            .contacts_enabled(false);
+        match (springy, p.torsion_model) {
+            // The spring pair is added after the pin (below).
+            (false, _) | (true, TorsionModel::SpringPair) => {}
+            (true, TorsionModel::Explicit) => {
+                builder = builder
+                    .motor_velocity(JointAxis::AngX, 0.0, self.torsion_damping)
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+                self.torsion_springs.push(TorsionSpring {
+                    a: a.body,
+                    b: b.body,
+                    rest_rad: rot_b - rot_a,
+                });
+            }
+            (true, TorsionModel::RapierMotor) => {
+                // rapier's angular position motor, which in 0.36.1 acts as a damper of
+                // about 2 k dt instead of a spring (module doc).
+                builder = builder
+                    .motor_position(
+                        JointAxis::AngX,
+                        0.0,
+                        p.torsion_stiffness_nm_per_rad,
+                        p.torsion_damping_nms_per_rad,
+                    )
+                    .motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            }
+        }
+        world
+            .impulse_joints
+            .insert(a.body, b.body, builder.build(), true);
+        if springy && p.torsion_model == TorsionModel::SpringPair {
+            add_spring_pair(
+                world,
+                a,
+                b,
+                p.torsion_stiffness_nm_per_rad,
+                p.torsion_damping_nms_per_rad,
+                self.spring_pair_lever_m,
+            );
+        }
+    }
 
+    /// The four bars of every segment, head first, each as `m` capsule pieces from its start
+    /// node to its end node, consecutive pieces joined by torsional springs.
+    fn add_bars(&mut self, layout: &Layout, body_groups: InteractionGroups) -> BarPieces {
+        let p = self.p;
+        let (n, m, half_piece) = (layout.n, layout.m, layout.half_piece);
         let mut bars = Vec::with_capacity(4 * n);
         let mut bar_colliders = Vec::with_capacity(4 * n * m);
         let mut pieces = Vec::with_capacity(4 * n * m);
-        let mut pins = Vec::with_capacity(4 * n * m + 3 * n);
-        let mut torsion_springs = Vec::with_capacity(4 * n * m + 2 * n);
-        // Explicit model: implicit damper on every torsional pin, the given damping plus k dt
-        // (module doc).
-        let torsion_damping =
-            p.torsion_damping_nms_per_rad + p.torsion_stiffness_nm_per_rad * p.time_step_s;
-        let spring_pair_lever_m = 0.25 * bar_len / m as f64;
-        let mut torsion = |world: &mut PhysicsWorld, a: BodyPoint, b: BodyPoint, springy: bool| {
-            pins.push((a, b));
-            let rot_a = world
-                .bodies
-                .get(a.body)
-                .map_or(0.0, |x| x.rotation().angle());
-            let rot_b = world
-                .bodies
-                .get(b.body)
-                .map_or(0.0, |x| x.rotation().angle());
-            // Frames aligned in world space at construction: joint angle 0 = as built.
-            let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                .local_frame1(Pose::new(a.local, 0.0))
-                .local_frame2(Pose::new(b.local, rot_a - rot_b))
-                .contacts_enabled(false);
-            match (springy, p.torsion_model) {
-                // The spring pair is added after the pin (below).
-                (false, _) | (true, TorsionModel::SpringPair) => {}
-                (true, TorsionModel::Explicit) => {
-                    builder = builder
-                        .motor_velocity(JointAxis::AngX, 0.0, torsion_damping)
-                        .motor_model(JointAxis::AngX, MotorModel::ForceBased);
-                    torsion_springs.push(TorsionSpring {
-                        a: a.body,
-                        b: b.body,
-                        rest_rad: rot_b - rot_a,
-                    });
-                }
-                (true, TorsionModel::RapierMotor) => {
-                    // rapier's angular position motor, which in 0.36.1 acts as a damper of
-                    // about 2 k dt instead of a spring (module doc).
-                    builder = builder
-                        .motor_position(
-                            JointAxis::AngX,
-                            0.0,
-                            p.torsion_stiffness_nm_per_rad,
-                            p.torsion_damping_nms_per_rad,
-                        )
-                        .motor_model(JointAxis::AngX, MotorModel::ForceBased);
-                }
-            }
-            world
-                .impulse_joints
-                .insert(a.body, b.body, builder.build(), true);
-            if springy && p.torsion_model == TorsionModel::SpringPair {
-                add_spring_pair(
-                    world,
-                    a,
-                    b,
-                    p.torsion_stiffness_nm_per_rad,
-                    p.torsion_damping_nms_per_rad,
-                    spring_pair_lever_m,
-                );
-            }
-        };
-
         for seg in 0..n {
             for (side, from, to) in [
-                (BarSide::FrontTop, k(seg), top(seg)),
-                (BarSide::BackTop, top(seg), k(seg + 1)),
-                (BarSide::FrontBottom, k(seg), bottom(seg)),
-                (BarSide::BackBottom, bottom(seg), k(seg + 1)),
+                (BarSide::FrontTop, layout.k(seg), layout.top(seg)),
+                (BarSide::BackTop, layout.top(seg), layout.k(seg + 1)),
+                (BarSide::FrontBottom, layout.k(seg), layout.bottom(seg)),
+                (BarSide::BackBottom, layout.bottom(seg), layout.k(seg + 1)),
             ] {
                 let dir = to - from;
                 let angle = dir.y.atan2(dir.x);
                 let mut handles = Vec::with_capacity(m);
                 for j in 0..m {
                     let centre = from + dir * ((j as f64 + 0.5) / m as f64);
+                    let world = &mut self.world;
                     let body = world.insert_body(
                         RigidBodyBuilder::dynamic()
                             .translation(centre)
@@ -287,7 +414,7 @@ impl Robot {
                     );
                     let collider = world.colliders.insert_with_parent(
                         ColliderBuilder::capsule_x(half_piece, p.bar_radius_m)
-                            .mass(piece_mass)
+                            .mass(layout.piece_mass)
                             .friction(p.kinetic_friction)
                             .collision_groups(body_groups),
                         body,
@@ -295,8 +422,7 @@ impl Robot {
                     );
                     bar_colliders.push(collider);
                     if let Some(&prev) = handles.last() {
-                        torsion(
-                            &mut world,
+                        self.pin(
                             BodyPoint {
                                 body: prev,
                                 local: Vector::new(half_piece, 0.0),
@@ -318,18 +444,23 @@ impl Robot {
                 });
             }
         }
+        BarPieces {
+            bars,
+            bar_colliders,
+            pieces,
+        }
+    }
 
-        let start = |bar: &Bar| BodyPoint {
-            body: bar.pieces[0],
-            local: Vector::new(-half_piece, 0.0),
-        };
-        let end = |bar: &Bar| BodyPoint {
-            body: bar.pieces[m - 1],
-            local: Vector::new(half_piece, 0.0),
-        };
-        let bar = |seg: usize, side: usize| &bars[4 * seg + side];
-        let (ft, bt, fb, bb) = (0, 1, 2, 3);
-
+    /// Per segment, head first: the pins at the top node and at the foot, the foot ball,
+    /// the hoop actuator (top to foot) and the axial return spring (front to back node).
+    fn add_segments(
+        &mut self,
+        layout: &Layout,
+        bars: &[Bar],
+        body_groups: InteractionGroups,
+    ) -> Segments {
+        let p = self.p;
+        let n = layout.n;
         let mut feet = Vec::with_capacity(n);
         let mut foot_points = Vec::with_capacity(n);
         let mut actuators = Vec::with_capacity(n);
@@ -337,10 +468,17 @@ impl Robot {
         let mut k_nodes = Vec::with_capacity(n + 1);
         for seg in 0..n {
             // Pins at the top node and at the foot.
-            let (t1, t2) = (end(bar(seg, ft)), start(bar(seg, bt)));
-            torsion(&mut world, t1, t2, false);
-            let (b1, b2) = (end(bar(seg, fb)), start(bar(seg, bb)));
-            torsion(&mut world, b1, b2, false);
+            let (t1, t2) = (
+                layout.end(bar_of(bars, seg, FT)),
+                layout.start(bar_of(bars, seg, BT)),
+            );
+            self.pin(t1, t2, false);
+            let (b1, b2) = (
+                layout.end(bar_of(bars, seg, FB)),
+                layout.start(bar_of(bars, seg, BB)),
+            );
+            self.pin(b1, b2, false);
+            let world = &mut self.world;
             // The foot: a ball on the node, larger than the bar capsules.
             let foot = world.colliders.insert_with_parent(
                 ColliderBuilder::ball(p.foot_radius_m)
@@ -355,7 +493,7 @@ impl Robot {
             foot_points.push(b1);
             // Hoop actuator across the segment, top to foot.
             let actuator = SpringJointBuilder::new(
-                h0,
+                layout.h0,
                 p.actuator_stiffness_n_per_m,
                 p.actuator_damping_ns_per_m,
             )
@@ -370,7 +508,10 @@ impl Robot {
             );
             actuator_ends.push((t1, b1));
             // Axial return spring from the front node to the back node.
-            let (kf, kb) = (start(bar(seg, ft)), end(bar(seg, bt)));
+            let (kf, kb) = (
+                layout.start(bar_of(bars, seg, FT)),
+                layout.end(bar_of(bars, seg, BT)),
+            );
             let axial = SpringJointBuilder::new(
                 p.axial_rest_length_m,
                 p.axial_stiffness_n_per_m,
@@ -383,24 +524,78 @@ impl Robot {
             world.impulse_joints.insert(kf.body, kb.body, axial, true);
             k_nodes.push(kf);
         }
-        k_nodes.push(end(bar(n - 1, bt)));
+        k_nodes.push(layout.end(bar_of(bars, n - 1, BT)));
+        Segments {
+            feet,
+            foot_points,
+            actuators,
+            actuator_ends,
+            k_nodes,
+        }
+    }
 
-        // The crossing nodes: head and tail ends are pins; interior nodes carry the two
-        // straight strands (torsional springs) crossing on a pin.
-        let (h1, h2) = (start(bar(0, ft)), start(bar(0, fb)));
-        torsion(&mut world, h1, h2, false);
-        let (e1, e2) = (end(bar(n - 1, bt)), end(bar(n - 1, bb)));
-        torsion(&mut world, e1, e2, false);
+    /// The crossing nodes: head and tail ends are pins; interior nodes carry the two
+    /// straight strands (torsional springs) crossing on a pin.
+    fn add_crossings(&mut self, layout: &Layout, bars: &[Bar]) {
+        let n = layout.n;
+        let (h1, h2) = (
+            layout.start(bar_of(bars, 0, FT)),
+            layout.start(bar_of(bars, 0, FB)),
+        );
+        self.pin(h1, h2, false);
+        let (e1, e2) = (
+            layout.end(bar_of(bars, n - 1, BT)),
+            layout.end(bar_of(bars, n - 1, BB)),
+        );
+        self.pin(e1, e2, false);
         for node in 1..n {
             let (ahead, behind) = (node - 1, node);
             // T_{i-1} -> K_i -> B_i and B_{i-1} -> K_i -> T_i.
-            let s1 = (end(bar(ahead, bt)), start(bar(behind, fb)));
-            let s2 = (end(bar(ahead, bb)), start(bar(behind, ft)));
-            torsion(&mut world, s1.0, s1.1, true);
-            torsion(&mut world, s2.0, s2.1, true);
-            torsion(&mut world, s1.0, s2.0, false);
+            let s1 = (
+                layout.end(bar_of(bars, ahead, BT)),
+                layout.start(bar_of(bars, behind, FB)),
+            );
+            let s2 = (
+                layout.end(bar_of(bars, ahead, BB)),
+                layout.start(bar_of(bars, behind, FT)),
+            );
+            self.pin(s1.0, s1.1, true);
+            self.pin(s2.0, s2.1, true);
+            self.pin(s1.0, s2.0, false);
         }
+    }
+}
 
+impl Robot {
+    /// Builds the undeformed body (every segment at the relaxed height, strands straight),
+    /// standing on its feet on flat ground at y = 0, head at x = 0. The order of the steps
+    /// is the order of insertion into rapier, which numbers the handles and so fixes the
+    /// results: ground, bars, segments (pins, foot, actuator, axial spring), crossings.
+    pub(crate) fn build(p: &SimParams) -> Self {
+        let layout = Layout::new(p);
+        let mut assembly = Assembly::new(p, new_world(p), &layout);
+        let ground = assembly.add_ground();
+        let body_groups =
+            InteractionGroups::new(BODY_GROUP, GROUND_GROUP, InteractionTestMode::And);
+        let BarPieces {
+            bars,
+            bar_colliders,
+            pieces,
+        } = assembly.add_bars(&layout, body_groups);
+        let Segments {
+            feet,
+            foot_points,
+            actuators,
+            actuator_ends,
+            k_nodes,
+        } = assembly.add_segments(&layout, &bars, body_groups);
+        assembly.add_crossings(&layout, &bars);
+        let Assembly {
+            world,
+            pins,
+            torsion_springs,
+            ..
+        } = assembly;
         Self {
             world,
             hooks: super::friction::SlipFriction {
@@ -417,7 +612,7 @@ impl Robot {
             k_nodes,
             bars,
             pieces,
-            half_piece_m: half_piece,
+            half_piece_m: layout.half_piece,
             pins,
             torsion_springs,
             torsion_stiffness_nm_per_rad: p.torsion_stiffness_nm_per_rad,

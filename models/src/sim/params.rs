@@ -199,8 +199,17 @@ impl SimParams {
     /// Checks every parameter; [`simulate`](super::simulate) calls it before it builds
     /// anything.
     pub fn validate(&self) -> Result<(), SimError> {
+        self.validate_run()?;
+        self.validate_drive()?;
+        self.validate_mesh()?;
+        self.validate_constants()?;
+        self.validate_friction()?;
+        self.validate_proportions()
+    }
+
+    /// The run: segments and waves (ch. 7), duration, time step, solver and output rate.
+    fn validate_run(&self) -> Result<(), SimError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         check(
             (6..=12).contains(&self.n_segments),
             "n_segments",
@@ -237,7 +246,12 @@ impl SimParams {
             "output_rate_hz",
             self.output_rate_hz,
             "> 0 Hz and at most one sample per time step",
-        )?;
+        )
+    }
+
+    /// The drive of eq. 7-1: cam radius, crank arm, `d` and the body wave period.
+    fn validate_drive(&self) -> Result<(), SimError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
         check(
             pos(self.cam_radius_m),
             "cam_radius_m",
@@ -268,7 +282,11 @@ impl SimParams {
             "body_wave_period_s",
             self.body_wave_period_s,
             "> 0 s",
-        )?;
+        )
+    }
+
+    /// The mesh: braid start angle and pieces per bar.
+    fn validate_mesh(&self) -> Result<(), SimError> {
         check(
             self.braid_start_angle_deg > 1.0 && self.braid_start_angle_deg < 120.0,
             "braid_start_angle_deg",
@@ -280,7 +298,14 @@ impl SimParams {
             "pieces_per_bar",
             self.pieces_per_bar as f64,
             "1 to 8",
-        )?;
+        )
+    }
+
+    /// The physical constants: stiffnesses, lengths, mass and radii positive; dampings,
+    /// gravity, stick speed and ramp not negative.
+    fn validate_constants(&self) -> Result<(), SimError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         for (name, v) in [
             (
                 "torsion_stiffness_nm_per_rad",
@@ -315,6 +340,12 @@ impl SimParams {
         ] {
             check(nonneg(v), name, v, ">= 0")?;
         }
+        Ok(())
+    }
+
+    /// Friction with the ground: kinetic not negative, static at least kinetic.
+    fn validate_friction(&self) -> Result<(), SimError> {
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         check(
             nonneg(self.kinetic_friction),
             "kinetic_friction",
@@ -326,7 +357,13 @@ impl SimParams {
             "static_friction",
             self.static_friction,
             ">= kinetic_friction",
-        )?;
+        )
+    }
+
+    /// The limits between parameters: the spring-pair damping, the bar and foot radii, the
+    /// bar length against the axial rest length and the shortest hoop, the foot against the
+    /// segment.
+    fn validate_proportions(&self) -> Result<(), SimError> {
         check(
             self.torsion_model != TorsionModel::SpringPair
                 || self.torsion_damping_nms_per_rad <= MAX_SPRING_PAIR_DAMPING_NMS_PER_RAD,
@@ -354,8 +391,7 @@ impl SimParams {
             "foot_radius_m",
             self.foot_radius_m,
             "below a quarter of the rest segment length",
-        )?;
-        Ok(())
+        )
     }
 
     /// Cam angular speed `omega` of eq. 7-1, rad/s: `2 pi n_waves / body_wave_period_s`, so

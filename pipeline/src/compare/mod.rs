@@ -357,74 +357,13 @@ pub fn load_run(dir: &Path) -> Result<CompareRun, PipelineError> {
     if !fit["variants"].is_object() {
         return Err(bad(dir, "fit.json has no `variants` object"));
     }
-    let run_json = match dir.join("run.json") {
-        p if p.is_file() => Some(read_json(&p)?),
-        _ => None,
-    };
-    let kind = match run_json.as_ref().map(|r| r["kind"].as_str()) {
-        None => SourceKind::Trial,
-        Some(Some("simulation")) => SourceKind::Simulation,
-        Some(Some("controller")) => SourceKind::Controller,
-        Some(Some("trial")) => SourceKind::Trial,
-        Some(other) => {
-            return Err(bad(
-                dir,
-                format!(
-                    "run.json has kind {:?}; expected \"simulation\" or \"controller\"",
-                    other.unwrap_or("(missing)")
-                ),
-            ));
-        }
-    };
+    let run_json = read_optional_json(&dir.join("run.json"))?;
+    let kind = run_kind(dir, run_json.as_ref())?;
     let derived = read_derived(dir)?;
-    let derived_json = match dir.join("derived.json") {
-        p if p.is_file() => Some(read_json(&p)?),
-        _ => None,
-    };
-    let nm = derived.markers.len();
-    let n_back: usize = derived
-        .velocity_mps
-        .iter()
-        .flatten()
-        .filter(|v| **v < 0.0)
-        .count();
-    let n_valid: usize = derived
-        .velocity_mps
-        .iter()
-        .flatten()
-        .filter(|v| v.is_finite())
-        .count();
-    let slip_fraction = if n_valid > 0 {
-        n_back as f64 / n_valid as f64
-    } else {
-        f64::NAN
-    };
-    let (speed, body, cycle, stride, efficiency) = match &derived_json {
-        Some(d) => {
-            let s = &d["speed"];
-            (
-                f(&s["mean_speed_mps"]),
-                f(&s["body_length_m"]),
-                f(&s["cycle_time_s"]),
-                f(&s["stride_length_m"]),
-                f(&s["efficiency"]),
-            )
-        }
-        None => {
-            let t = &derived.time_s;
-            let speed = mean_finite(derived.x_m.iter().map(|x| slope(t, x)));
-            let body = mean_finite(
-                derived.x_m[0]
-                    .iter()
-                    .zip(&derived.x_m[nm - 1])
-                    .map(|(h, l)| h - l),
-            );
-            let cam = fit["variants"]["both"]["cam_frequency_hz"]["value"]
-                .as_f64()
-                .unwrap_or(f64::NAN);
-            let cycle = 1.0 / cam;
-            (speed, body, cycle, speed * cycle, f64::NAN)
-        }
+    let derived_json = read_optional_json(&dir.join("derived.json"))?;
+    let gait = match &derived_json {
+        Some(d) => Gait::from_derived_json(d),
+        None => Gait::from_series(&derived, &fit),
     };
     let id = run_json
         .as_ref()
@@ -440,19 +379,19 @@ pub fn load_run(dir: &Path) -> Result<CompareRun, PipelineError> {
     if kind == SourceKind::Controller && mean_activation_pct.is_none() {
         tracing::warn!(dir = %dir.display(), "controller run.json without mean_activation_pct");
     }
-    let mid = nm / 2;
+    let mid = derived.markers.len() / 2;
     Ok(CompareRun {
         id,
         kind,
         dir: dir.to_path_buf(),
         parameters: short_parameters(kind, run_json.as_ref(), &fit),
-        mean_speed_mps: speed,
-        body_length_m: body,
-        body_lengths_per_min: speed * 60.0 / body,
-        cycle_time_s: cycle,
-        stride_length_m: stride,
-        efficiency,
-        slip_fraction,
+        mean_speed_mps: gait.speed_mps,
+        body_length_m: gait.body_length_m,
+        body_lengths_per_min: gait.speed_mps * 60.0 / gait.body_length_m,
+        cycle_time_s: gait.cycle_time_s,
+        stride_length_m: gait.stride_length_m,
+        efficiency: gait.efficiency,
+        slip_fraction: slip_fraction(&derived),
         mean_activation_pct,
         fits: fit_rows(&fit),
         time_s: derived.time_s.clone(),
@@ -462,6 +401,101 @@ pub fn load_run(dir: &Path) -> Result<CompareRun, PipelineError> {
         segment_x_m: derived.x_m[mid].clone(),
         run_json,
     })
+}
+
+/// A JSON file of the folder if it is there.
+fn read_optional_json(path: &Path) -> Result<Option<Value>, PipelineError> {
+    if path.is_file() {
+        read_json(path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
+
+/// What made the folder: `run.json`'s `kind`, a trial when there is no `run.json`.
+fn run_kind(dir: &Path, run_json: Option<&Value>) -> Result<SourceKind, PipelineError> {
+    match run_json.map(|r| r["kind"].as_str()) {
+        None => Ok(SourceKind::Trial),
+        Some(Some("simulation")) => Ok(SourceKind::Simulation),
+        Some(Some("controller")) => Ok(SourceKind::Controller),
+        Some(Some("trial")) => Ok(SourceKind::Trial),
+        Some(other) => Err(bad(
+            dir,
+            format!(
+                "run.json has kind {:?}; expected \"simulation\" or \"controller\"",
+                other.unwrap_or("(missing)")
+            ),
+        )),
+    }
+}
+
+/// The share of finite marker velocities that are backwards (slip), NaN without any.
+fn slip_fraction(derived: &DerivedSeries) -> f64 {
+    let n_back: usize = derived
+        .velocity_mps
+        .iter()
+        .flatten()
+        .filter(|v| **v < 0.0)
+        .count();
+    let n_valid: usize = derived
+        .velocity_mps
+        .iter()
+        .flatten()
+        .filter(|v| v.is_finite())
+        .count();
+    if n_valid > 0 {
+        n_back as f64 / n_valid as f64
+    } else {
+        f64::NAN
+    }
+}
+
+/// Speed, body length, cycle, stride and efficiency of a run.
+struct Gait {
+    speed_mps: f64,
+    body_length_m: f64,
+    cycle_time_s: f64,
+    stride_length_m: f64,
+    efficiency: f64,
+}
+
+impl Gait {
+    /// As `derived.json`'s `speed` block states them.
+    fn from_derived_json(d: &Value) -> Self {
+        let s = &d["speed"];
+        Self {
+            speed_mps: f(&s["mean_speed_mps"]),
+            body_length_m: f(&s["body_length_m"]),
+            cycle_time_s: f(&s["cycle_time_s"]),
+            stride_length_m: f(&s["stride_length_m"]),
+            efficiency: f(&s["efficiency"]),
+        }
+    }
+
+    /// Without `derived.json` (older folders): the mean slope of the markers, the mean
+    /// head-to-tail distance and the cycle of the `both` fit's cam; no efficiency.
+    fn from_series(derived: &DerivedSeries, fit: &Value) -> Self {
+        let nm = derived.markers.len();
+        let t = &derived.time_s;
+        let speed = mean_finite(derived.x_m.iter().map(|x| slope(t, x)));
+        let body = mean_finite(
+            derived.x_m[0]
+                .iter()
+                .zip(&derived.x_m[nm - 1])
+                .map(|(h, l)| h - l),
+        );
+        let cam = fit["variants"]["both"]["cam_frequency_hz"]["value"]
+            .as_f64()
+            .unwrap_or(f64::NAN);
+        let cycle = 1.0 / cam;
+        Self {
+            speed_mps: speed,
+            body_length_m: body,
+            cycle_time_s: cycle,
+            stride_length_m: speed * cycle,
+            efficiency: f64::NAN,
+        }
+    }
 }
 
 fn folder_name(dir: &Path) -> String {

@@ -143,7 +143,17 @@ pub fn write_run_rrd(path: &Path, id: &str, r: &RunRecording<'_>) -> Result<(), 
 }
 
 fn log_run(path: &Path, rec: &RecordingStream, r: &RunRecording<'_>) -> Result<(), RecordError> {
-    let run = r.run;
+    log_kymographs(path, rec, r.run)?;
+    log_series(path, rec, r)?;
+    log_outline(path, rec, r)
+}
+
+/// The static kymographs: E_long, E_circ and both as RGB images, LML and HML as tensors.
+fn log_kymographs(
+    path: &Path,
+    rec: &RecordingStream,
+    run: &ControllerRun,
+) -> Result<(), RecordError> {
     let (steps, n) = (run.steps, run.n_elements);
     let res = [steps as u32, n as u32];
     let el = |s, e| run.get(StateArray::ELong, s, e);
@@ -170,8 +180,13 @@ fn log_run(path: &Path, rec: &RecordingStream, r: &RunRecording<'_>) -> Result<(
         .map_err(sdk(path))?;
     rec.log_static(ENTITY_HML, &kymograph_tensor(run, StateArray::Hml))
         .map_err(sdk(path))?;
+    Ok(())
+}
 
-    // Every series on the run's clock.
+/// Every scalar series on the run's clock: the WieLeft/WieRight inputs of every step, the
+/// speed (m/s) and mean activation (%) of every analysed step, raw and running mean.
+fn log_series(path: &Path, rec: &RecordingStream, r: &RunRecording<'_>) -> Result<(), RecordError> {
+    let run = r.run;
     let sps = r.seconds_per_step;
     let all_index = || {
         [
@@ -242,8 +257,17 @@ fn log_run(path: &Path, rec: &RecordingStream, r: &RunRecording<'_>) -> Result<(
         kin_index,
         &kin.activation_pct,
     )?;
+    Ok(())
+}
 
-    // The outline: upper and lower edge at +-HML/2 about the axis, tail to head.
+/// The body outline, upper and lower edge at +-HML/2 about the axis, tail to head, every
+/// [`outline_stride`]-th analysed step.
+fn log_outline(
+    path: &Path,
+    rec: &RecordingStream,
+    r: &RunRecording<'_>,
+) -> Result<(), RecordError> {
+    let (kin, sps) = (r.kin, r.seconds_per_step);
     let stride = outline_stride(kin.steps);
     let rows: Vec<usize> = (0..kin.steps).step_by(stride).collect();
     let m = r.metres_per_unit;

@@ -243,6 +243,19 @@ pub(crate) fn log_trial(
     rec: &RecordingStream,
     input: &RecordingInput<'_>,
 ) -> Result<(), RecordError> {
+    log_geometry(path, rec, input)?;
+    log_strain(path, rec, input)?;
+    log_marker_velocities(path, rec, input)?;
+    log_head(path, rec, input)?;
+    log_documents(path, rec, input)
+}
+
+/// The markers and the body outline of every frame, drawn with "above the ground" up.
+fn log_geometry(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
     let all_frames: Vec<usize> = (0..input.num_frames()).collect();
     if !all_frames.is_empty() {
         log_markers(path, rec, input, &all_frames)?;
@@ -256,6 +269,15 @@ pub(crate) fn log_trial(
         }
     }
 
+    Ok(())
+}
+
+/// Each segment's strain series and the strain kymograph.
+fn log_strain(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
     let num_segments = input.segment_strain.len();
     for (segment, strain) in input.segment_strain.iter().enumerate() {
         let name = match (input.markers.get(segment), input.markers.get(segment + 1)) {
@@ -277,6 +299,15 @@ pub(crate) fn log_trial(
     }
     log_kymograph(path, rec, input, num_segments)?;
 
+    Ok(())
+}
+
+/// Each marker's velocity series.
+fn log_marker_velocities(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
     for (k, (marker, velocity)) in input
         .markers
         .iter()
@@ -297,6 +328,15 @@ pub(crate) fn log_trial(
         )?;
     }
 
+    Ok(())
+}
+
+/// The measured head position and velocity, and each fitted model's curves beside them.
+fn log_head(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
     let measured_style = SeriesLines::new()
         .with_names([MEASURED_SERIES])
         .with_colors([rgb(NEUTRAL_RGB)])
@@ -340,6 +380,15 @@ pub(crate) fn log_trial(
         )?;
     }
 
+    Ok(())
+}
+
+/// The fit table and the trial's metadata as Markdown documents.
+fn log_documents(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
     rec.log_static(
         ENTITY_FIT,
         &TextDocument::from_markdown(input.fit_table_markdown),

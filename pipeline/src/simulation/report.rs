@@ -40,9 +40,24 @@ impl SimReportParts {
 
 /// The simulation-specific data of the simulation report.
 pub fn simulation_report_parts(run: &SimRun, params: &SimParams) -> SimReportParts {
-    let p = params;
-    let pair = |k: &str, v: String| (k.to_owned(), v);
-    let parameters = vec![
+    SimReportParts {
+        parameters: parameter_rows(params),
+        body: body_rows(run, params),
+        actuator_time_s: run.time_s.clone(),
+        actuator_length_m: run.actuator_length_m.clone(),
+        actuator_command_m: run.actuator_command_m.clone(),
+        centre_of_mass_x_m: run.com_x_m.clone(),
+    }
+}
+
+/// A table row: key and value.
+fn pair(k: &str, v: String) -> (String, String) {
+    (k.to_owned(), v)
+}
+
+/// The parameters table: every setting of the run (Table 2's quantities).
+fn parameter_rows(p: &SimParams) -> Vec<(String, String)> {
+    vec![
         pair("segments", p.n_segments.to_string()),
         pair("waves", p.n_waves.to_string()),
         pair("duration", format!("{} s", p.duration_s)),
@@ -113,7 +128,11 @@ pub fn simulation_report_parts(run: &SimRun, params: &SimParams) -> SimReportPar
             "foot / bar radius",
             format!("{} m / {} m", p.foot_radius_m, p.bar_radius_m),
         ),
-    ];
+    ]
+}
+
+/// The body table: the body the parameters give and what the run did with it.
+fn body_rows(run: &SimRun, p: &SimParams) -> Vec<(String, String)> {
     let contacts: usize = run
         .foot_contact
         .iter()
@@ -121,7 +140,7 @@ pub fn simulation_report_parts(run: &SimRun, params: &SimParams) -> SimReportPar
         .sum();
     let samples: usize = run.foot_contact.iter().map(Vec::len).sum();
     let max_joint_error = run.joint_error_m.iter().copied().fold(0.0_f64, f64::max);
-    let body = vec![
+    vec![
         pair("feet (markers)", format!("{} (F1 = head)", p.n_segments)),
         pair(
             "rest segment / body length",
@@ -152,13 +171,5 @@ pub fn simulation_report_parts(run: &SimRun, params: &SimParams) -> SimReportPar
             "time steps / samples",
             format!("{} / {}", run.steps, run.time_s.len()),
         ),
-    ];
-    SimReportParts {
-        parameters,
-        body,
-        actuator_time_s: run.time_s.clone(),
-        actuator_length_m: run.actuator_length_m.clone(),
-        actuator_command_m: run.actuator_command_m.clone(),
-        centre_of_mass_x_m: run.com_x_m.clone(),
-    }
+    ]
 }

@@ -30,20 +30,35 @@ pub fn sim_body_entity(kind: &str) -> EntityPath {
 /// every sample). Timelines: `time` (simulated s) and `frame` (sample index), shared with the
 /// analysis' entities.
 pub fn log_simulation(path: &Path, rec: &RecordingStream, run: &SimRun) -> Result<(), RecordError> {
-    let sdk = |e| RecordError::sdk(path, e);
-    let ns = run.time_s.len();
     let every = (run.params.output_rate_hz / RECORDING_RATE_HZ)
         .ceil()
         .max(1.0) as usize;
-    let frames: Vec<usize> = (0..ns).step_by(every).collect();
-    let index = |rows: &[usize]| {
-        [
-            TimeColumn::new_duration_secs(TIMELINE_TIME, rows.iter().map(|&i| run.time_s[i])),
-            TimeColumn::new_sequence(TIMELINE_FRAME, rows.iter().map(|&i| i as i64)),
-        ]
-    };
+    let frames: Vec<usize> = (0..run.time_s.len()).step_by(every).collect();
     rec.log_static("sim", &Transform3D::from_scale((1.0, -1.0, 1.0)))
-        .map_err(sdk)?;
+        .map_err(|e| RecordError::sdk(path, e))?;
+    log_body_strips(path, rec, run, &frames)?;
+    log_feet(path, rec, run, &frames)?;
+    log_series(path, rec, run)
+}
+
+/// The `time` and `frame` index of samples `rows`.
+fn sample_index(run: &SimRun, rows: &[usize]) -> [TimeColumn; 2] {
+    [
+        TimeColumn::new_duration_secs(TIMELINE_TIME, rows.iter().map(|&i| run.time_s[i])),
+        TimeColumn::new_sequence(TIMELINE_FRAME, rows.iter().map(|&i| i as i64)),
+    ]
+}
+
+/// `sim/body/{bars,actuators,springs}`: the body's line strips at samples `frames`; a foot
+/// on the ground colours its actuator like the contact.
+fn log_body_strips(
+    path: &Path,
+    rec: &RecordingStream,
+    run: &SimRun,
+    frames: &[usize],
+) -> Result<(), RecordError> {
+    let sdk = |e| RecordError::sdk(path, e);
+    let ns = run.time_s.len();
     let body = &run.body;
     for (name, colour_of) in [("bars", 0_u8), ("actuators", 1), ("springs", 2)] {
         let selected: Vec<_> = body
@@ -61,7 +76,7 @@ pub fn log_simulation(path: &Path, rec: &RecordingStream, run: &SimRun) -> Resul
         }
         let mut strips = Vec::with_capacity(frames.len() * selected.len());
         let mut colours = Vec::with_capacity(strips.capacity());
-        for &f in &frames {
+        for &f in frames {
             for s in &selected {
                 strips.push(LineStrip2D::from_iter(
                     body.strip_points(f, s)
@@ -91,13 +106,24 @@ pub fn log_simulation(path: &Path, rec: &RecordingStream, run: &SimRun) -> Resul
                 .columns_of_unit_batches()
                 .map_err(|e| RecordError::serialization(path, &what, e))?,
         );
-        rec.send_columns(sim_body_entity(name), index(&frames), columns)
+        rec.send_columns(sim_body_entity(name), sample_index(run, frames), columns)
             .map_err(sdk)?;
     }
+    Ok(())
+}
+
+/// `sim/feet`: the feet at samples `frames`, contact in vermillion, free in sky blue.
+fn log_feet(
+    path: &Path,
+    rec: &RecordingStream,
+    run: &SimRun,
+    frames: &[usize],
+) -> Result<(), RecordError> {
+    let sdk = |e| RecordError::sdk(path, e);
     let n = run.params.n_segments;
     let mut positions = Vec::with_capacity(frames.len() * n);
     let mut colours = Vec::with_capacity(frames.len() * n);
-    for &f in &frames {
+    for &f in frames {
         for s in 0..n {
             positions.push((run.foot_x_m[s][f] as f32, run.foot_y_m[s][f] as f32));
             colours.push(rgb(if run.foot_contact[s][f] {
@@ -122,9 +148,18 @@ pub fn log_simulation(path: &Path, rec: &RecordingStream, run: &SimRun) -> Resul
             .columns_of_unit_batches()
             .map_err(|e| RecordError::serialization(path, what, e))?,
     );
-    rec.send_columns("sim/feet", index(&frames), columns)
+    rec.send_columns("sim/feet", sample_index(run, frames), columns)
         .map_err(sdk)?;
 
+    Ok(())
+}
+
+/// The scalar series of every sample: `sim/actuator/length/<i>`, `sim/actuator/command/<i>`
+/// (eq. 7-1) and `sim/com/{x,y}`.
+fn log_series(path: &Path, rec: &RecordingStream, run: &SimRun) -> Result<(), RecordError> {
+    let sdk = |e| RecordError::sdk(path, e);
+    let ns = run.time_s.len();
+    let n = run.params.n_segments;
     let all: Vec<usize> = (0..ns).collect();
     let series = |entity: EntityPath, name: String, values: &[f64]| {
         rec.log_static(entity.clone(), &SeriesLines::new().with_names([name]))
@@ -133,7 +168,8 @@ pub fn log_simulation(path: &Path, rec: &RecordingStream, run: &SimRun) -> Resul
             .columns_of_unit_batches()
             .map_err(|e| RecordError::serialization(path, &entity.to_string(), e))?
             .collect();
-        rec.send_columns(entity, index(&all), columns).map_err(sdk)
+        rec.send_columns(entity, sample_index(run, &all), columns)
+            .map_err(sdk)
     };
     for s in 0..n {
         series(

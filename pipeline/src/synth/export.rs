@@ -1,7 +1,7 @@
 //! A synthetic trial laid out as a WINanalyze export (units, axis sign, time column).
 
 use peristalsis_ingest::winanalyze::{
-    Dialect, LineEnding, Metadata, PointTrack, Separator, TimeColumn, TimeUnit, Unit,
+    Dialect, Metadata, PointTrack, Separator, TextFormat, TimeColumn, TimeUnit, Unit,
     WinAnalyzeExport,
 };
 
@@ -33,17 +33,16 @@ pub fn to_export(trial: &SynthTrial, layout: &ExportLayout) -> WinAnalyzeExport 
         .markers
         .iter()
         .enumerate()
-        .map(|(m, name)| PointTrack {
-            name: name.clone(),
-            unit: Some(layout.unit),
-            x: trial.x_m[m]
-                .iter()
-                .map(|&v| to_file(v, layout.x_sign))
-                .collect(),
-            y: trial.y_m[m].iter().map(|&v| to_file(v, 1.0)).collect(),
-            confidence: None,
-            individual: None,
-            camera: None,
+        .map(|(m, name)| {
+            PointTrack::new(
+                name.clone(),
+                Some(layout.unit),
+                trial.x_m[m]
+                    .iter()
+                    .map(|&v| to_file(v, layout.x_sign))
+                    .collect(),
+                trial.y_m[m].iter().map(|&v| to_file(v, 1.0)).collect(),
+            )
         })
         .collect();
     let pairs = vec![
@@ -53,35 +52,23 @@ pub fn to_export(trial: &SynthTrial, layout: &ExportLayout) -> WinAnalyzeExport 
             format!("{}", layout.frame_rate_hz),
         ),
     ];
-    WinAnalyzeExport {
-        dialect: Dialect {
-            separator: Separator::Semicolon,
-            decimal_comma: false,
-            encoding: peristalsis_ingest::TextEncoding::Utf8,
-            bom: false,
-            line_ending: LineEnding::Lf,
-            unit: Some(layout.unit),
-            unit_row: false,
-            header_line: 0,
-            header: Vec::new(),
-            metadata: Metadata {
-                title: vec![layout.title.clone()],
-                pairs,
-            },
-            format: Default::default(),
+    let dialect = Dialect::in_memory(
+        TextFormat::default(),
+        Separator::Semicolon,
+        Some(layout.unit),
+        Metadata {
+            title: vec![layout.title.clone()],
+            pairs,
         },
-        time: layout.with_time.then(|| TimeColumn {
-            unit: TimeUnit::S,
-            values: trial
-                .time_s
-                .iter()
-                .map(|&t| (t * 1e6).round() / 1e6)
-                .collect(),
-        }),
-        frame: Some((0..trial.time_s.len() as u32).collect()),
-        points,
-        extras: Vec::new(),
-        row_lines: Vec::new(),
-        warnings: Vec::new(),
-    }
+    );
+    let time = layout.with_time.then(|| TimeColumn {
+        unit: TimeUnit::S,
+        values: trial
+            .time_s
+            .iter()
+            .map(|&t| (t * 1e6).round() / 1e6)
+            .collect(),
+    });
+    let frame = Some((0..trial.time_s.len() as u32).collect());
+    WinAnalyzeExport::in_memory(dialect, time, frame, points)
 }

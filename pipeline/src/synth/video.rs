@@ -149,6 +149,9 @@ fn to_u8(frame: &GreyFrame) -> Vec<u8> {
         .collect()
 }
 
+/// One rendered frame and the true marker centres in it, pixels.
+type RenderedFrame = (GreyFrame, Vec<Option<(f64, f64)>>);
+
 /// Renders every frame of `trial` and writes it to `out` as `format` (atomically: a
 /// temporary file or folder renamed into place). Returns the true centres,
 /// `[frame][marker]`, pixels.
@@ -166,7 +169,6 @@ pub fn write_video(
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let mut centres = Vec::with_capacity(n);
     let render = |k: usize| {
         let (spots, c) = frame_spots(trial, camera, k);
         (
@@ -175,123 +177,168 @@ pub fn write_video(
         )
     };
     match format {
-        VideoFormat::Png | VideoFormat::Tiff => {
-            let tmp = tempfile::Builder::new()
-                .prefix(".synth-frames")
-                .tempdir_in(parent)
-                .context("temporary frames folder")?;
-            let digits = n.to_string().len().max(6);
-            for k in 0..n {
-                let (frame, c) = render(k);
-                centres.push(c);
-                let (w, h) = (frame.width as u32, frame.height as u32);
-                let path = if format == VideoFormat::Png {
-                    let p = tmp.path().join(format!("frame_{k:0digits$}.png"));
-                    image::GrayImage::from_raw(w, h, to_u8(&frame))
-                        .context("frame buffer")?
-                        .save(&p)
-                        .with_context(|| format!("writing {}", p.display()))?;
-                    p
-                } else {
-                    // The 8-bit scene scaled to the 16-bit range, as a 16-bit camera records it.
-                    let deep: Vec<u16> = frame
-                        .pixels
-                        .iter()
-                        .map(|v| (v * 256.0).round().clamp(0.0, 65535.0) as u16)
-                        .collect();
-                    let p = tmp.path().join(format!("frame_{k:0digits$}.tif"));
-                    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, deep)
-                        .context("frame buffer")?
-                        .save(&p)
-                        .with_context(|| format!("writing {}", p.display()))?;
-                    p
-                };
-                tracing::trace!(frame = k, path = %path.display(), "frame written");
-            }
-            if out.exists() {
-                std::fs::remove_dir_all(out)
-                    .with_context(|| format!("replacing {}", out.display()))?;
-            }
-            let kept = tmp.keep();
-            std::fs::rename(&kept, out).with_context(|| format!("writing {}", out.display()))?;
-            crate::output::set_public(out, 0o755)
-                .with_context(|| format!("permissions of {}", out.display()))?;
-        }
+        VideoFormat::Png | VideoFormat::Tiff => write_image_folder(render, n, format, parent, out),
         VideoFormat::Mp4 | VideoFormat::Avi => {
-            let tmp = tempfile::Builder::new()
-                .prefix(".synth-video")
-                .tempfile_in(parent)
-                .context("temporary video file")?;
-            let tmp_path: PathBuf = tmp.path().to_path_buf();
             let size = format!("{}x{}", camera.render.width, camera.render.height);
             let rate = format!("{}", trial.truth.frame_rate_hz);
-            let mut cmd = Command::new("ffmpeg");
-            cmd.args([
-                "-y", "-v", "error", "-nostdin", "-f", "rawvideo", "-pix_fmt", "gray",
-            ])
-            .args(["-s", &size, "-framerate", &rate, "-i", "-"]);
-            match format {
-                // H.264 at crf 18 (visually lossless: the sensor noise is what it smooths), in
-                // yuv420p, the layout every player decodes.
-                VideoFormat::Mp4 => cmd.args([
-                    "-c:v",
-                    "libx264",
-                    "-preset",
-                    "fast",
-                    "-crf",
-                    "18",
-                    "-pix_fmt",
-                    "yuv420p",
-                    "-movflags",
-                    "+faststart",
-                    "-f",
-                    "mp4",
-                ]),
-                _ => cmd.args([
-                    "-c:v", "mjpeg", "-q:v", "2", "-pix_fmt", "yuvj420p", "-f", "avi",
-                ]),
-            };
-            cmd.arg(&tmp_path)
-                .stdin(Stdio::piped())
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped());
-            let mut child = cmd.spawn().map_err(|e| {
-                if e.kind() == std::io::ErrorKind::NotFound {
-                    anyhow::anyhow!(
-                        "`ffmpeg` was not found on the PATH; it encodes --format mp4 and avi. \
-                         Install it (Debian/Ubuntu: `sudo apt-get install ffmpeg`; macOS: `brew \
-                         install ffmpeg`), or write --format png"
-                    )
-                } else {
-                    anyhow::anyhow!("cannot run ffmpeg: {e}")
-                }
-            })?;
-            let mut stdin = child.stdin.take().context("ffmpeg's input pipe")?;
-            let mut write_error = None;
-            for k in 0..n {
-                let (frame, c) = render(k);
-                centres.push(c);
-                if let Err(e) = stdin.write_all(&to_u8(&frame)) {
-                    write_error = Some(e);
-                    break;
-                }
-            }
-            drop(stdin);
-            let output = child.wait_with_output().context("waiting for ffmpeg")?;
-            if !output.status.success() || write_error.is_some() {
-                anyhow::bail!(
-                    "ffmpeg could not encode {}: {}",
-                    out.display(),
-                    String::from_utf8_lossy(&output.stderr).trim()
-                );
-            }
-            tmp.persist(out)
-                .with_context(|| format!("writing {}", out.display()))?;
-            crate::output::set_public(out, 0o644)
-                .with_context(|| format!("permissions of {}", out.display()))?;
+            write_encoded_video(render, n, format, (&size, &rate), parent, out)
         }
     }
+}
+
+/// Writes the frames as numbered images into a temporary folder renamed to `out`.
+fn write_image_folder(
+    render: impl Fn(usize) -> RenderedFrame,
+    n: usize,
+    format: VideoFormat,
+    parent: &Path,
+    out: &Path,
+) -> anyhow::Result<Vec<Vec<Option<(f64, f64)>>>> {
+    let mut centres = Vec::with_capacity(n);
+    let tmp = tempfile::Builder::new()
+        .prefix(".synth-frames")
+        .tempdir_in(parent)
+        .context("temporary frames folder")?;
+    let digits = n.to_string().len().max(6);
+    for k in 0..n {
+        let (frame, c) = render(k);
+        centres.push(c);
+        let path = save_frame(&frame, format, tmp.path(), k, digits)?;
+        tracing::trace!(frame = k, path = %path.display(), "frame written");
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).with_context(|| format!("replacing {}", out.display()))?;
+    }
+    let kept = tmp.keep();
+    std::fs::rename(&kept, out).with_context(|| format!("writing {}", out.display()))?;
+    crate::output::set_public(out, 0o755)
+        .with_context(|| format!("permissions of {}", out.display()))?;
     Ok(centres)
+}
+
+/// Saves frame `k` in `dir` as `frame_<k>.png` (8-bit) or `frame_<k>.tif` (16-bit).
+fn save_frame(
+    frame: &GreyFrame,
+    format: VideoFormat,
+    dir: &Path,
+    k: usize,
+    digits: usize,
+) -> anyhow::Result<PathBuf> {
+    let (w, h) = (frame.width as u32, frame.height as u32);
+    if format == VideoFormat::Png {
+        let p = dir.join(format!("frame_{k:0digits$}.png"));
+        image::GrayImage::from_raw(w, h, to_u8(frame))
+            .context("frame buffer")?
+            .save(&p)
+            .with_context(|| format!("writing {}", p.display()))?;
+        Ok(p)
+    } else {
+        // The 8-bit scene scaled to the 16-bit range, as a 16-bit camera records it.
+        let deep: Vec<u16> = frame
+            .pixels
+            .iter()
+            .map(|v| (v * 256.0).round().clamp(0.0, 65535.0) as u16)
+            .collect();
+        let p = dir.join(format!("frame_{k:0digits$}.tif"));
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, deep)
+            .context("frame buffer")?
+            .save(&p)
+            .with_context(|| format!("writing {}", p.display()))?;
+        Ok(p)
+    }
+}
+
+/// Pipes the frames through ffmpeg into a temporary file persisted as `out`;
+/// `(size, rate)` are ffmpeg's `-s WxH` and `-framerate`.
+fn write_encoded_video(
+    render: impl Fn(usize) -> RenderedFrame,
+    n: usize,
+    format: VideoFormat,
+    (size, rate): (&str, &str),
+    parent: &Path,
+    out: &Path,
+) -> anyhow::Result<Vec<Vec<Option<(f64, f64)>>>> {
+    let mut centres = Vec::with_capacity(n);
+    let tmp = tempfile::Builder::new()
+        .prefix(".synth-video")
+        .tempfile_in(parent)
+        .context("temporary video file")?;
+    let tmp_path: PathBuf = tmp.path().to_path_buf();
+    let mut child = spawn_ffmpeg(ffmpeg_command(format, size, rate, &tmp_path))?;
+    let mut stdin = child.stdin.take().context("ffmpeg's input pipe")?;
+    let mut write_error = None;
+    for k in 0..n {
+        let (frame, c) = render(k);
+        centres.push(c);
+        if let Err(e) = stdin.write_all(&to_u8(&frame)) {
+            write_error = Some(e);
+            break;
+        }
+    }
+    drop(stdin);
+    let output = child.wait_with_output().context("waiting for ffmpeg")?;
+    if !output.status.success() || write_error.is_some() {
+        anyhow::bail!(
+            "ffmpeg could not encode {}: {}",
+            out.display(),
+            String::from_utf8_lossy(&output.stderr).trim()
+        );
+    }
+    tmp.persist(out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    crate::output::set_public(out, 0o644)
+        .with_context(|| format!("permissions of {}", out.display()))?;
+    Ok(centres)
+}
+
+/// The ffmpeg command reading raw grey frames on stdin and encoding `format` to `to`.
+fn ffmpeg_command(format: VideoFormat, size: &str, rate: &str, to: &Path) -> Command {
+    let mut cmd = Command::new("ffmpeg");
+    cmd.args([
+        "-y", "-v", "error", "-nostdin", "-f", "rawvideo", "-pix_fmt", "gray",
+    ])
+    .args(["-s", size, "-framerate", rate, "-i", "-"]);
+    match format {
+        // H.264 at crf 18 (visually lossless: the sensor noise is what it smooths), in
+        // yuv420p, the layout every player decodes.
+        VideoFormat::Mp4 => cmd.args([
+            "-c:v",
+            "libx264",
+            "-preset",
+            "fast",
+            "-crf",
+            "18",
+            "-pix_fmt",
+            "yuv420p",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+        ]),
+        _ => cmd.args([
+            "-c:v", "mjpeg", "-q:v", "2", "-pix_fmt", "yuvj420p", "-f", "avi",
+        ]),
+    };
+    cmd.arg(to)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    cmd
+}
+
+/// Starts ffmpeg; a missing ffmpeg gets an error saying how to install it.
+fn spawn_ffmpeg(mut cmd: Command) -> anyhow::Result<std::process::Child> {
+    cmd.spawn().map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            anyhow::anyhow!(
+                "`ffmpeg` was not found on the PATH; it encodes --format mp4 and avi. \
+                 Install it (Debian/Ubuntu: `sudo apt-get install ffmpeg`; macOS: `brew \
+                 install ffmpeg`), or write --format png"
+            )
+        } else {
+            anyhow::anyhow!("cannot run ffmpeg: {e}")
+        }
+    })
 }
 
 /// `<stem>.centres.tsv`: `frame\tmarker\tx_px\ty_px` (tab-separated, so that an archive

@@ -7,92 +7,38 @@ use serde_json::{Value, json};
 
 use crate::trial::Analysis;
 
+/// A number, `null` where it is not finite.
+fn num(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+/// Every fitted parameter: the value, its independent-residual standard error and the
+/// autocorrelation-robust 95 % interval (null where there is none).
+fn estimate_json(v: f64, se: Option<f64>, ci: Option<fit::Interval95>) -> Value {
+    json!({
+        "value": num(v),
+        "std_error": se.map(num),
+        "ci95_low": ci.map(|c| num(c.low)),
+        "ci95_high": ci.map(|c| num(c.high)),
+    })
+}
+
+/// How the intervals were made, with the number of cam-cycle blocks.
+fn interval_method_json(blocks: usize) -> Value {
+    json!({
+        "method": "HAC sandwich over cam-cycle blocks (batch means), Student t with blocks - 1 degrees of freedom",
+        "blocks": blocks,
+    })
+}
+
 impl Analysis {
     /// `fit.json`: one record per variant under its stable name.
     pub fn fit_json(&self) -> Value {
-        let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
-        // Every fitted parameter: the value, its independent-residual standard error and the
-        // autocorrelation-robust 95 % interval (null where there is none).
-        let est = |v: f64, se: Option<f64>, ci: Option<fit::Interval95>| {
-            json!({
-                "value": num(v),
-                "std_error": se.map(num),
-                "ci95_low": ci.map(|c| num(c.low)),
-                "ci95_high": ci.map(|c| num(c.high)),
-            })
-        };
-        let interval_method = |blocks: usize| {
-            json!({
-                "method": "HAC sandwich over cam-cycle blocks (batch means), Student t with blocks - 1 degrees of freedom",
-                "blocks": blocks,
-            })
-        };
         let mut variants = serde_json::Map::new();
         for f in &self.fits {
-            let record = match &f.status {
-                fit::FitStatus::NotConverged(reason) => json!({
-                    "status": "not_converged",
-                    "reason": reason,
-                    "iterations": f.iterations,
-                    "evaluations": f.evaluations,
-                }),
-                fit::FitStatus::Rejected(reason) => json!({
-                    "status": "rejected",
-                    "reason": reason,
-                    "iterations": f.iterations,
-                    "evaluations": f.evaluations,
-                }),
-                fit::FitStatus::Converged => {
-                    let model_speed = f
-                        .model(self.geometry)
-                        .map(|m| m.mean_speed_mps())
-                        .unwrap_or(f64::NAN);
-                    json!({
-                        "status": "converged",
-                        "q_strain": est(f.params.q_strain, f.std_errors.q_strain, f.intervals.q_strain),
-                        "q_slip": est(f.params.q_slip, f.std_errors.q_slip, f.intervals.q_slip),
-                        "q_strain_fixed": f.variant == Variant::Slip,
-                        "q_slip_fixed": f.variant == Variant::Strain,
-                        "eps_floor": f.params.eps_floor.map(|v| est(v, f.std_errors.eps_floor, f.intervals.eps_floor)),
-                        "cam_phase_rad": est(f.params.cam_phase_rad, f.std_errors.cam_phase_rad, f.intervals.cam_phase_rad),
-                        "cam_frequency_hz": est(f.params.cam_frequency_hz, f.std_errors.cam_frequency_hz, f.intervals.cam_frequency_hz),
-                        "interval": interval_method(f.interval_blocks),
-                        "wave_speed_mps": num(self.geometry.wavelength_m() * f.params.cam_frequency_hz),
-                        "model_mean_speed_mps": num(model_speed),
-                        "offsets_m": f.offsets_m.iter().map(|&o| num(o)).collect::<Vec<_>>(),
-                        "rmse_position_m": num(f.rmse_position_m),
-                        "rmse_velocity_mps": num(f.rmse_velocity_mps),
-                        "r2_position": num(f.r2_position),
-                        "r2_velocity": num(f.r2_velocity),
-                        // Clipped fits: what the plane does to a foot at it (docs/science/fit.md, "Clipping plane").
-                        "stance_velocity_mps": self.stance(f).map(|s| num(s.velocity_mps)),
-                        "net_slip": self.stance(f).map(|s| num(s.net_slip)),
-                        "iterations": f.iterations,
-                        "evaluations": f.evaluations,
-                        "n_samples": f.n_samples,
-                    })
-                }
-            };
-            variants.insert(f.variant.name().into(), record);
+            variants.insert(f.variant.name().into(), self.variant_json(f));
         }
-        variants.insert(
-            "measured_strain".into(),
-            match &self.measured {
-                MeasuredOutcome::Fitted(m) => json!({
-                    "status": "converged",
-                    "q_slip": est(m.q_slip, Some(m.q_slip_se), m.q_slip_ci95),
-                    "interval": interval_method(m.blocks),
-                    "wave_speed_mps": num(self.geometry.wave_speed_mps()),
-                    "rmse_velocity_mps": num(m.rmse_velocity_mps),
-                    "r2_velocity": num(m.r2_velocity),
-                    "iterations": 0,
-                    "n_samples": m.n_samples,
-                }),
-                MeasuredOutcome::Failed(reason) => {
-                    json!({ "status": "not_converged", "reason": reason })
-                }
-            },
-        );
+        variants.insert("measured_strain".into(), self.measured_json());
         json!({
             "trial": self.trial_id(),
             "source": self.trial.source.display().to_string(),
@@ -109,6 +55,75 @@ impl Analysis {
             "solver": "variable projection: closed-form Q_strain, Q_strain*Q_slip and offsets; cam-phase/floor grid scan then argmin Nelder-Mead multi-start over cam phase, cam frequency and eps_floor",
             "variants": Value::Object(variants),
         })
+    }
+
+    /// One variant's record: its status, and at a converged fit every estimate and measure.
+    fn variant_json(&self, f: &fit::FitResult) -> Value {
+        let (est, interval_method) = (estimate_json, interval_method_json);
+        match &f.status {
+            fit::FitStatus::NotConverged(reason) => json!({
+                "status": "not_converged",
+                "reason": reason,
+                "iterations": f.iterations,
+                "evaluations": f.evaluations,
+            }),
+            fit::FitStatus::Rejected(reason) => json!({
+                "status": "rejected",
+                "reason": reason,
+                "iterations": f.iterations,
+                "evaluations": f.evaluations,
+            }),
+            fit::FitStatus::Converged => {
+                let model_speed = f
+                    .model(self.geometry)
+                    .map(|m| m.mean_speed_mps())
+                    .unwrap_or(f64::NAN);
+                json!({
+                    "status": "converged",
+                    "q_strain": est(f.params.q_strain, f.std_errors.q_strain, f.intervals.q_strain),
+                    "q_slip": est(f.params.q_slip, f.std_errors.q_slip, f.intervals.q_slip),
+                    "q_strain_fixed": f.variant == Variant::Slip,
+                    "q_slip_fixed": f.variant == Variant::Strain,
+                    "eps_floor": f.params.eps_floor.map(|v| est(v, f.std_errors.eps_floor, f.intervals.eps_floor)),
+                    "cam_phase_rad": est(f.params.cam_phase_rad, f.std_errors.cam_phase_rad, f.intervals.cam_phase_rad),
+                    "cam_frequency_hz": est(f.params.cam_frequency_hz, f.std_errors.cam_frequency_hz, f.intervals.cam_frequency_hz),
+                    "interval": interval_method(f.interval_blocks),
+                    "wave_speed_mps": num(self.geometry.wavelength_m() * f.params.cam_frequency_hz),
+                    "model_mean_speed_mps": num(model_speed),
+                    "offsets_m": f.offsets_m.iter().map(|&o| num(o)).collect::<Vec<_>>(),
+                    "rmse_position_m": num(f.rmse_position_m),
+                    "rmse_velocity_mps": num(f.rmse_velocity_mps),
+                    "r2_position": num(f.r2_position),
+                    "r2_velocity": num(f.r2_velocity),
+                    // Clipped fits: what the plane does to a foot at it (docs/science/fit.md, "Clipping plane").
+                    "stance_velocity_mps": self.stance(f).map(|s| num(s.velocity_mps)),
+                    "net_slip": self.stance(f).map(|s| num(s.net_slip)),
+                    "iterations": f.iterations,
+                    "evaluations": f.evaluations,
+                    "n_samples": f.n_samples,
+                })
+            }
+        }
+    }
+
+    /// The measured-strain fit's record (Fig. 34).
+    fn measured_json(&self) -> Value {
+        let (est, interval_method) = (estimate_json, interval_method_json);
+        match &self.measured {
+            MeasuredOutcome::Fitted(m) => json!({
+                "status": "converged",
+                "q_slip": est(m.q_slip, Some(m.q_slip_se), m.q_slip_ci95),
+                "interval": interval_method(m.blocks),
+                "wave_speed_mps": num(self.geometry.wave_speed_mps()),
+                "rmse_velocity_mps": num(m.rmse_velocity_mps),
+                "r2_velocity": num(m.r2_velocity),
+                "iterations": 0,
+                "n_samples": m.n_samples,
+            }),
+            MeasuredOutcome::Failed(reason) => {
+                json!({ "status": "not_converged", "reason": reason })
+            }
+        }
     }
 
     /// `derived.json`: the per-trial measures of the derive stage (speed, stride and
