@@ -59,7 +59,6 @@ impl Analysis {
 
     /// One variant's record: its status, and at a converged fit every estimate and measure.
     fn variant_json(&self, f: &fit::FitResult) -> Value {
-        let (est, interval_method) = (estimate_json, interval_method_json);
         match &f.status {
             fit::FitStatus::NotConverged(reason) => json!({
                 "status": "not_converged",
@@ -80,14 +79,14 @@ impl Analysis {
                     .unwrap_or(f64::NAN);
                 json!({
                     "status": "converged",
-                    "q_strain": est(f.params.q_strain, f.std_errors.q_strain, f.intervals.q_strain),
-                    "q_slip": est(f.params.q_slip, f.std_errors.q_slip, f.intervals.q_slip),
+                    "q_strain": estimate_json(f.params.q_strain, f.std_errors.q_strain, f.intervals.q_strain),
+                    "q_slip": estimate_json(f.params.q_slip, f.std_errors.q_slip, f.intervals.q_slip),
                     "q_strain_fixed": f.variant == Variant::Slip,
                     "q_slip_fixed": f.variant == Variant::Strain,
-                    "eps_floor": f.params.eps_floor.map(|v| est(v, f.std_errors.eps_floor, f.intervals.eps_floor)),
-                    "cam_phase_rad": est(f.params.cam_phase_rad, f.std_errors.cam_phase_rad, f.intervals.cam_phase_rad),
-                    "cam_frequency_hz": est(f.params.cam_frequency_hz, f.std_errors.cam_frequency_hz, f.intervals.cam_frequency_hz),
-                    "interval": interval_method(f.interval_blocks),
+                    "eps_floor": f.params.eps_floor.map(|v| estimate_json(v, f.std_errors.eps_floor, f.intervals.eps_floor)),
+                    "cam_phase_rad": estimate_json(f.params.cam_phase_rad, f.std_errors.cam_phase_rad, f.intervals.cam_phase_rad),
+                    "cam_frequency_hz": estimate_json(f.params.cam_frequency_hz, f.std_errors.cam_frequency_hz, f.intervals.cam_frequency_hz),
+                    "interval": interval_method_json(f.interval_blocks),
                     "wave_speed_mps": num(self.geometry.wavelength_m() * f.params.cam_frequency_hz),
                     "model_mean_speed_mps": num(model_speed),
                     "offsets_m": f.offsets_m.iter().map(|&o| num(o)).collect::<Vec<_>>(),
@@ -108,12 +107,11 @@ impl Analysis {
 
     /// The measured-strain fit's record (Fig. 34).
     fn measured_json(&self) -> Value {
-        let (est, interval_method) = (estimate_json, interval_method_json);
         match &self.measured {
             MeasuredOutcome::Fitted(m) => json!({
                 "status": "converged",
-                "q_slip": est(m.q_slip, Some(m.q_slip_se), m.q_slip_ci95),
-                "interval": interval_method(m.blocks),
+                "q_slip": estimate_json(m.q_slip, Some(m.q_slip_se), m.q_slip_ci95),
+                "interval": interval_method_json(m.blocks),
                 "wave_speed_mps": num(self.geometry.wave_speed_mps()),
                 "rmse_velocity_mps": num(m.rmse_velocity_mps),
                 "r2_velocity": num(m.r2_velocity),
