@@ -72,13 +72,7 @@ pub fn strip_plot(
         }
         root.present().map_err(&err)?;
     }
-    Ok(Figure {
-        name: name.into(),
-        caption: caption.into(),
-        svg: Some(svg),
-        note: None,
-        legend: Vec::new(),
-    })
+    Ok(Figure::drawn(name, caption, svg))
 }
 
 /// Median of finite values.
@@ -162,13 +156,7 @@ pub fn histogram(
             .map_err(&err)?;
         root.present().map_err(&err)?;
     }
-    Ok(Figure {
-        name: name.into(),
-        caption: caption.into(),
-        svg: Some(svg),
-        note: None,
-        legend: Vec::new(),
-    })
+    Ok(Figure::drawn(name, caption, svg))
 }
 
 #[cfg(test)]

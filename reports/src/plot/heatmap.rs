@@ -187,11 +187,8 @@ pub fn heatmap(h: &Heatmap<'_>) -> Result<Figure, ReportError> {
     let runs = draw_heatmap(h, &cells, &rows, &mut svg)?;
     insert_under_axes(&mut svg, &cell_group(h, &runs), h.name)?;
     Ok(Figure {
-        name: h.name.into(),
-        caption: h.caption.into(),
-        svg: Some(svg),
         note: heatmap_note(h, &cells),
-        legend: Vec::new(),
+        ..Figure::drawn(h.name, h.caption, svg)
     })
 }
 

@@ -275,15 +275,13 @@ pub fn line_plot(
     }
     let svg = svg.replace(DASH_MARK, DASH_STYLE);
     Ok(Figure {
-        name: name.into(),
-        caption: caption.into(),
-        svg: Some(svg),
         note: (!p.notes.is_empty()).then(|| p.notes.join("; ")),
         legend: if p.drawn.len() > 1 {
             legend(&p.drawn)
         } else {
             Vec::new()
         },
+        ..Figure::drawn(name, caption, svg)
     })
 }
 
@@ -326,11 +324,9 @@ pub fn line_panels(
         .flat_map(|p| p.1.drawn.iter().map(|(l, _)| (*l, Vec::new())))
         .collect();
     Ok(Figure {
-        name: name.into(),
-        caption: caption.into(),
-        svg: Some(svg),
         note: (!notes.is_empty()).then(|| notes.join("; ")),
         legend: legend(&drawn),
+        ..Figure::drawn(name, caption, svg)
     })
 }
 

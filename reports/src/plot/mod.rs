@@ -68,6 +68,17 @@ pub struct Figure {
 }
 
 impl Figure {
+    /// A drawn figure, without note or legend.
+    pub fn drawn(name: &str, caption: &str, svg: String) -> Self {
+        Self {
+            name: name.into(),
+            caption: caption.into(),
+            svg: Some(svg),
+            note: None,
+            legend: Vec::new(),
+        }
+    }
+
     /// A figure with nothing drawn.
     pub fn note(name: &str, caption: &str, note: impl Into<String>) -> Self {
         Self {
