@@ -23,6 +23,7 @@ pub mod deeplabcut;
 pub mod dltdv;
 pub mod encoding;
 pub mod error;
+pub mod gait_meta;
 pub mod hdf5_pose;
 pub mod inspect;
 pub mod kinovea;
@@ -43,12 +44,13 @@ pub use encoding::TextEncoding;
 pub use error::IngestError;
 pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
 pub use load::{
-    LoadOptions, LoadedTrial, Progress, SourceFormat, load_mcap, load_trial, load_trial_with,
-    read_sidecar, resolve_meta, trial_from_export,
+    LoadOptions, LoadedTrial, Progress, SourceFormat, TrialSignals, load_mcap, load_trial,
+    load_trial_with, read_sidecar, resolve_meta, trial_from_export,
 };
 pub use mcap_io::{
     McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file,
 };
+pub use gait_meta::GaitMeta;
 pub use meta::{AxisSign, Calibration, DEFAULT_MIN_CONFIDENCE, RobotMeta, TrialMeta};
 pub use tracks::{Tracks, read_tracks_parquet};
 pub use winanalyze::{

@@ -46,6 +46,10 @@ pub struct TrialMeta {
     /// (`peristalsis track`); ignored for marker exports (and not written when default).
     #[serde(skip_serializing_if = "TrackingMeta::is_default")]
     pub tracking: TrackingMeta,
+    /// How stance and swing are told apart and which MCAP topics carry actuator commands
+    /// and power (the `[gait]` table; not written when default).
+    #[serde(skip_serializing_if = "crate::gait_meta::GaitMeta::is_default")]
+    pub gait: crate::gait_meta::GaitMeta,
 }
 
 /// The sidecar's `[tracking]` table: what the markers look like in the video and how far
@@ -159,6 +163,8 @@ pub struct RobotMeta {
     /// spacing `rest_length_m / n_actuators` per actuator between the markers (the data's
     /// low percentile of each segment's observed length is reported beside it).
     pub segment_rest_length_m: Option<f64>,
+    /// Mass of the robot, kg, for the cost of transport (mean power / (m g v)); no default.
+    pub mass_kg: Option<f64>,
 }
 
 impl Default for RobotMeta {
@@ -174,6 +180,7 @@ impl Default for RobotMeta {
             motor_rpm: 54.0,
             cam_revolutions_per_wave_passage: 2.0,
             segment_rest_length_m: None,
+            mass_kg: None,
         }
     }
 }
@@ -288,6 +295,7 @@ impl TrialMeta {
             return Err(bad(path, "frame_rate_hz", "a positive frame rate in Hz"));
         }
         self.tracking.check(path)?;
+        self.gait.check(path)?;
         self.calibration.check_scale(path)?;
         if let Some(cut) = self.min_confidence
             && !(cut.is_finite() && cut >= 0.0)
@@ -444,6 +452,11 @@ impl RobotMeta {
                 "robot.segment_rest_length_m",
                 "a positive length in metres",
             ));
+        }
+        if let Some(mass) = r.mass_kg
+            && !positive(mass)
+        {
+            return Err(bad(path, "robot.mass_kg", "a positive mass in kg"));
         }
         Ok(())
     }

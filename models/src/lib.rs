@@ -9,6 +9,7 @@ pub mod controller;
 pub mod derive;
 pub mod error;
 pub mod fit;
+pub mod gait;
 pub mod geometry;
 pub mod mesh;
 pub mod robust;

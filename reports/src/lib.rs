@@ -12,6 +12,7 @@ pub mod colour;
 mod comparison;
 mod controller;
 mod format;
+pub mod gait;
 pub mod markdown;
 mod page;
 pub mod plot;
@@ -24,12 +25,14 @@ pub use controller::{
     ControllerReport, ControllerRun, ControllerSweep, WaveMeasures, controller_html,
 };
 pub use format::estimate as format_estimate;
+pub use gait::{GaitSummary, gait_markdown};
 pub use markdown::{
     ConfidenceSummary, Estimate, FitRow, MarkerConfidence, MarkerTracking, Stance, ThesisReference,
     TrackingSummary, TrialSummary, fit_table_markdown, stance_notes, tracking_markdown,
     trial_markdown,
 };
 pub use simulation::{SimulationReport, simulation_html};
+pub use plot::GaitBars;
 pub use trial::{
     FittedCurve, TrackedStill, TrackingFrames, TrackingReport, TrialReport, tracking_html,
     trial_html,

@@ -229,6 +229,8 @@ pub struct TrialSummary {
     pub confidence: Option<ConfidenceSummary>,
     /// How the markers were found, for trials tracked from video (`None` otherwise).
     pub tracking: Option<TrackingSummary>,
+    /// The gait: stance and swing, cycles, body wave (`None` when not measured).
+    pub gait: Option<crate::gait::GaitSummary>,
 }
 
 /// What tracking a trial video found: the source, the settings, detections per frame and
@@ -527,6 +529,9 @@ pub fn trial_markdown(s: &TrialSummary) -> String {
     }
     if let Some(t) = &s.tracking {
         out.push_str(&tracking_markdown(t));
+    }
+    if let Some(g) = &s.gait {
+        out.push_str(&crate::gait::gait_markdown(g));
     }
     out.push_str("## Metadata\n\n");
     for (k, v) in &s.metadata {

@@ -45,6 +45,8 @@ pub struct TrialReport {
     pub measured_strain_velocity_mps: Option<Vec<f64>>,
     /// For trials tracked from video: detections per frame and one tracked frame.
     pub tracking: Option<TrackingFrames>,
+    /// The stance bars of the gait diagram (with `summary.gait`).
+    pub gait_bars: Option<crate::plot::GaitBars>,
 }
 
 /// The per-frame side of a tracked video, for the report's tracking section.
@@ -104,6 +106,8 @@ pub(crate) struct TrialPage {
     pub confidence: Option<Table>,
     /// Tracking QA of a trial tracked from video.
     pub tracking: Option<TrackingPage>,
+    /// The gait section.
+    pub gait: Option<crate::gait::GaitPage>,
     pub metadata: Table,
 }
 
@@ -178,6 +182,10 @@ pub(crate) fn trial_page(r: &TrialReport, kind: &str) -> Result<TrialPage, Repor
         confidence: s.confidence.as_ref().map(confidence_table),
         tracking: match (&s.tracking, &r.tracking) {
             (Some(summary), Some(frames)) => Some(tracking_page(summary, frames, t)?),
+            _ => None,
+        },
+        gait: match (&s.gait, &r.gait_bars) {
+            (Some(g), Some(bars)) => Some(crate::gait::gait_page(g, bars)?),
             _ => None,
         },
         metadata: Table::key_value("metadata", ["key", "value"], &s.metadata, "No metadata."),

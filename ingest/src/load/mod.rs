@@ -96,6 +96,18 @@ pub struct LoadedTrial {
     /// For a trial video or frames folder: what tracking found (detections per frame, a
     /// still, the preview).
     pub video: Option<Box<VideoTracking>>,
+    /// For an MCAP recording: the actuator commands and the power drawn, from the topics
+    /// the sidecar names (`gait.command_topic`, `gait.power_topic`).
+    pub signals: Option<Box<TrialSignals>>,
+}
+
+/// The signal topics of a trial, on its clock.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TrialSignals {
+    /// `gait.command_topic`: one component per actuator.
+    pub command: Option<crate::mcap_io::SignalTrack>,
+    /// `gait.power_topic`: power, W (the first component).
+    pub power: Option<crate::mcap_io::SignalTrack>,
 }
 
 /// Finds and reads the sidecar of `export`: `meta_path` if given (it must exist), else
@@ -207,13 +219,23 @@ pub fn load_mcap(
     options: &LoadOptions,
 ) -> Result<(LoadedTrial, McapExport), IngestError> {
     let mut layers = defaults;
-    let mut raw = read_mcap_file(
-        export,
-        &McapReadOptions {
-            salvage: options.salvage,
-            marker_names: None,
-        },
-    )?;
+    // Topics the layers outside the file name; the file's own record adds its own.
+    let outside: Vec<String> = layers
+        .iter()
+        .chain(&sidecar)
+        .flat_map(|(_, text)| crate::gait_meta::topics_in_layer(text))
+        .collect();
+    let read = |topics: Vec<String>| {
+        read_mcap_file(
+            export,
+            &McapReadOptions {
+                salvage: options.salvage,
+                marker_names: None,
+                signal_topics: topics,
+            },
+        )
+    };
+    let mut raw = read(outside)?;
     if let Some(text) = raw.trial_record_toml(export)? {
         layers.push((
             PathBuf::from(format!("{}#peristalsis.trial", export.display())),
@@ -237,10 +259,60 @@ pub fn load_mcap(
             point.name = name.clone();
         }
     }
+    // A topic named only in the file's record, which came after its messages: read again.
+    let wanted = meta.gait.topics();
+    if wanted.iter().any(|t| missed_signal(&raw, t)) {
+        raw = read(wanted)?;
+    }
+    let signals = trial_signals(&raw, &meta, export);
     let mut trial = trial_from_export(&raw.table, export, meta, meta_source)?;
     trial.format = SourceFormat::Mcap(Box::new(raw.info.clone()));
     trial.salvaged = raw.info.salvaged.clone();
+    trial.warnings.extend(signals.1);
+    trial.signals = signals.0;
     Ok((trial, raw))
+}
+
+/// Whether `topic` has messages in the file that were not read as signals.
+fn missed_signal(raw: &McapExport, topic: &str) -> bool {
+    let in_file: u64 = raw
+        .info
+        .channels
+        .iter()
+        .filter(|c| c.topic == topic)
+        .map(|c| c.messages)
+        .sum();
+    let read = raw.signals.get(topic).map_or(0, |s| s.time_s.len() as u64);
+    in_file > read
+}
+
+/// The command and power topics the sidecar names, with a warning for each that the file
+/// does not have.
+fn trial_signals(
+    raw: &McapExport,
+    meta: &TrialMeta,
+    export: &Path,
+) -> (Option<Box<TrialSignals>>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let mut pick = |key: &str, topic: &Option<String>| {
+        let topic = topic.as_ref()?;
+        let track = raw.signals.get(topic).filter(|t| !t.time_s.is_empty());
+        if track.is_none() {
+            let topics: Vec<&str> = raw.info.channels.iter().map(|c| c.topic.as_str()).collect();
+            warnings.push(format!(
+                "{}: `gait.{key}` names topic `{topic}`, which has no messages in the file \
+                 (topics: {})",
+                export.display(),
+                topics.join(", ")
+            ));
+        }
+        track.cloned()
+    };
+    let command = pick("command_topic", &meta.gait.command_topic);
+    let power = pick("power_topic", &meta.gait.power_topic);
+    let signals = (command.is_some() || power.is_some())
+        .then(|| Box::new(TrialSignals { command, power }));
+    (signals, warnings)
 }
 
 /// The calibration and selection steps of [`load_trial`] on an export already in memory;
@@ -342,6 +414,7 @@ pub fn trial_from_export(
         warnings,
         source: source.to_path_buf(),
         video: None,
+        signals: None,
     })
 }
 

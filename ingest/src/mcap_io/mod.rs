@@ -40,6 +40,7 @@ mod fast;
 mod read;
 mod records;
 mod schemas;
+pub mod signals;
 mod table;
 mod write;
 
@@ -54,7 +55,11 @@ use crate::winanalyze::WinAnalyzeExport;
 
 pub use read::read_mcap;
 pub use records::{record_to_toml, toml_to_record};
-pub use write::{McapCompression, McapWriteOptions, write_mcap, write_mcap_file};
+pub use signals::{SignalKind, SignalTopic, SignalTrack};
+pub use write::{
+    McapCompression, McapWriteOptions, write_mcap, write_mcap_file, write_mcap_file_with_signals,
+    write_mcap_with_signals,
+};
 
 /// Schema name of our own marker message.
 pub const MARKER_FRAME_SCHEMA: &str = "peristalsis.MarkerFrame";
@@ -83,6 +88,10 @@ pub struct McapReadOptions {
     /// Names for `foxglove.PointsAnnotation` points, head to tail (the sidecar's
     /// `markers`).
     pub marker_names: Option<Vec<String>>,
+    /// Topics whose JSON messages are read as signals ([`signals`]): the sidecar's
+    /// `gait.command_topic` and `gait.power_topic`. Those the file's own
+    /// `peristalsis.trial` record names are added when the record comes before them.
+    pub signal_topics: Vec<String>,
 }
 
 /// Which marker schema a channel carries.
@@ -175,6 +184,8 @@ pub struct McapExport {
     pub trial_record: Option<BTreeMap<String, String>>,
     /// Layout, channels and salvage state.
     pub info: McapInfo,
+    /// The signal topics read, by topic (every message of the topic's channels).
+    pub signals: BTreeMap<String, signals::SignalTrack>,
 }
 
 impl McapExport {

@@ -61,6 +61,9 @@ pub(super) struct Reader<'p> {
     pub(super) in_summary: bool,
     /// Decompressed records of the current chunk, reused across chunks.
     pub(super) chunk_buffer: Vec<u8>,
+    /// Signal topics to read, and their samples so far.
+    pub(super) signal_topics: BTreeSet<String>,
+    pub(super) signals: BTreeMap<String, super::signals::SignalSamples>,
     pub(super) zstd: Option<ZstdDecoder>,
 }
 
@@ -91,6 +94,8 @@ impl<'p> Reader<'p> {
             in_summary: false,
             chunk_buffer: Vec::new(),
             zstd: None,
+            signal_topics: options.signal_topics.iter().cloned().collect(),
+            signals: BTreeMap::new(),
         }
     }
 
@@ -134,6 +139,11 @@ impl<'p> Reader<'p> {
                 self.message(&header, &data, pos)?;
             }
             Record::Metadata(m) => {
+                if m.name == super::TRIAL_RECORD {
+                    // The file's own record may name signal topics (a self-contained trial).
+                    self.signal_topics
+                        .extend(super::signals::record_topics(&m.metadata));
+                }
                 if !self.metadata.contains_key(&m.name) {
                     self.metadata_order.push(m.name.clone());
                 }

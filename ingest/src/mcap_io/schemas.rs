@@ -108,6 +108,10 @@ impl Reader<'_> {
         channel.report.messages += 1;
         let index = channel.report.messages;
         let Some(kind) = channel.kind else {
+            if self.signal_topics.contains(&channel.report.topic) {
+                let topic = channel.report.topic.clone();
+                return self.signal_message(topic, header, data, index, pos);
+            }
             return Ok(());
         };
         let at = MessageAt {
@@ -123,6 +127,38 @@ impl Reader<'_> {
             MarkerSchema::PointsAnnotation => self.annotation_message(data, at)?,
         }
         self.marker_messages += 1;
+        Ok(())
+    }
+
+    /// A message on a signal topic (JSON only): its time and values.
+    fn signal_message(
+        &mut self,
+        topic: String,
+        header: &MessageHeader,
+        data: &[u8],
+        index: u64,
+        pos: Position,
+    ) -> Result<(), IngestError> {
+        let channel = self.channels.get(&header.channel_id);
+        let schema = channel.map(|c| c.report.schema.clone()).unwrap_or_default();
+        let encoding = channel.map(|c| c.report.message_encoding.clone()).unwrap_or_default();
+        let error = |message: String| IngestError::McapMessage {
+            path: self.path.to_path_buf(),
+            topic: topic.clone(),
+            schema: schema.clone(),
+            index,
+            log_time_ns: header.log_time,
+            offset: pos.offset,
+            message,
+        };
+        if !encoding.eq_ignore_ascii_case("json") {
+            return Err(error(format!(
+                "message encoding `{encoding}` on the signal topic (sidecar `gait`); \
+                 expected json"
+            )));
+        }
+        let row = super::signals::parse_signal(data, header.log_time).map_err(error)?;
+        self.signals.entry(topic).or_default().rows.push(row);
         Ok(())
     }
 

@@ -43,12 +43,21 @@ impl Reader<'_> {
             return Err(self.no_markers_error());
         };
         let (frames, names, unit) = self.chosen_frames(chosen, annotation_channel)?;
+        let first_frame_ns = frames.rows.iter().map(|r| r.ns).min().unwrap_or(0);
         let table = self.build_table(frames, names, unit)?;
         let trial_record = self.metadata.remove(TRIAL_RECORD);
+        let signals = std::mem::take(&mut self.signals)
+            .into_iter()
+            .map(|(topic, samples)| {
+                let track = super::signals::signal_track(&topic, samples, first_frame_ns);
+                (topic, track)
+            })
+            .collect();
         Ok(McapExport {
             table,
             trial_record,
             info: self.info,
+            signals,
         })
     }
 

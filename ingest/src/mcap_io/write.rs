@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::MessageHeader;
 
 use super::records::metadata_to_record;
+use super::signals::SignalTopic;
 use super::{
     MARKER_FRAME_JSON_SCHEMA, MARKER_FRAME_SCHEMA, MARKER_TOPIC, TRIAL_RECORD, WINANALYZE_RECORD,
 };
@@ -75,6 +76,20 @@ pub fn write_mcap<W: Write + Seek>(
     frame_rate_hz: Option<f64>,
     options: &McapWriteOptions,
 ) -> Result<W, IngestError> {
+    write_mcap_with_signals(output, path, table, trial_record, frame_rate_hz, options, &[])
+}
+
+/// [`write_mcap`] with signal topics (actuator commands, power) after the marker frames,
+/// each on its own JSON channel ([`super::signals`]).
+pub fn write_mcap_with_signals<W: Write + Seek>(
+    output: W,
+    path: &Path,
+    table: &WinAnalyzeExport,
+    trial_record: Option<&BTreeMap<String, String>>,
+    frame_rate_hz: Option<f64>,
+    options: &McapWriteOptions,
+    signals: &[SignalTopic],
+) -> Result<W, IngestError> {
     let err = |message: String| IngestError::McapWrite {
         path: path.to_path_buf(),
         message,
@@ -85,6 +100,7 @@ pub fn write_mcap<W: Write + Seek>(
     let channel = add_marker_channel(&mut writer).map_err(err)?;
     write_metadata_records(&mut writer, table, trial_record).map_err(err)?;
     write_frames(&mut writer, channel, table, &time_s, unit, &scales).map_err(err)?;
+    super::signals::write_signals(&mut writer, signals).map_err(err)?;
     writer.finish().map_err(|e| err(e.to_string()))?;
     Ok(writer.into_inner())
 }
@@ -306,6 +322,18 @@ pub fn write_mcap_file(
     frame_rate_hz: Option<f64>,
     options: &McapWriteOptions,
 ) -> Result<(), IngestError> {
+    write_mcap_file_with_signals(path, table, trial_record, frame_rate_hz, options, &[])
+}
+
+/// [`write_mcap_file`] with signal topics ([`write_mcap_with_signals`]).
+pub fn write_mcap_file_with_signals(
+    path: &Path,
+    table: &WinAnalyzeExport,
+    trial_record: Option<&BTreeMap<String, String>>,
+    frame_rate_hz: Option<f64>,
+    options: &McapWriteOptions,
+    signals: &[SignalTopic],
+) -> Result<(), IngestError> {
     let io = |source: std::io::Error| IngestError::McapWrite {
         path: path.to_path_buf(),
         message: source.to_string(),
@@ -317,7 +345,15 @@ pub fn write_mcap_file(
     std::fs::create_dir_all(&dir).map_err(io)?;
     let tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
     let file = std::io::BufWriter::new(tmp.reopen().map_err(io)?);
-    let mut file = write_mcap(file, path, table, trial_record, frame_rate_hz, options)?;
+    let mut file = write_mcap_with_signals(
+        file,
+        path,
+        table,
+        trial_record,
+        frame_rate_hz,
+        options,
+        signals,
+    )?;
     file.flush().map_err(io)?;
     drop(file);
     // A temporary file is private (0600); give the result the usual permissions.

@@ -513,6 +513,7 @@ fn check_against_expected(name: &str) -> mcap_io::McapExport {
         &McapReadOptions {
             salvage: false,
             marker_names,
+            signal_topics: Vec::new(),
         },
     )
     .unwrap();

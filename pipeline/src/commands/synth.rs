@@ -180,6 +180,44 @@ pub struct SynthArgs {
     /// Flip x so the robot travels toward -x in the file (sidecar keeps `x_sign = "auto"`).
     #[arg(long)]
     pub reverse_x: bool,
+    /// Generate a stance/swing gait with a known duty factor, stride, slip and body wave
+    /// instead of the continuum model (which `--q-strain`, `--q-slip`, `--eps-floor` and
+    /// `--cam-phase-deg` describe); the cycle is `60 / --rpm` s, neighbouring markers anchor
+    /// `n_waves / n_actuators` of a cycle apart. With `--format mcap` the file also carries
+    /// actuator commands and power on the topics its record names.
+    #[arg(long, conflicts_with_all = ["q_strain", "q_slip", "eps_floor", "cam_phase_deg"])]
+    pub stance_swing: bool,
+    /// Stance time over cycle time, in (0, 1) [default: 0.6; --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub duty_factor: Option<f64>,
+    /// Advance per cycle, millimetres [default: 30; --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub stride_mm: Option<f64>,
+    /// Backward slide of each anchored marker per stance, millimetres [default: 1;
+    /// --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub stance_slip_mm: Option<f64>,
+    /// Duration of each speed-up and slow-down, centred on the change, s [default: 0.06;
+    /// --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub ramp_s: Option<f64>,
+    /// Height of a foot in swing, millimetres [default: 10; --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub lift_mm: Option<f64>,
+    /// The head's first stance onset, s [default: 0.25; --stance-swing].
+    #[arg(long, requires = "stance_swing")]
+    pub first_onset_s: Option<f64>,
+    /// How long each anchoring lags its actuator's command, s [default: 0.05;
+    /// --stance-swing with --format mcap].
+    #[arg(long, requires = "stance_swing")]
+    pub command_delay_s: Option<f64>,
+    /// Mean power drawn, W [default: 4; --stance-swing with --format mcap].
+    #[arg(long, requires = "stance_swing")]
+    pub power_w: Option<f64>,
+    /// The robot's mass, kg, written to the sidecar as `robot.mass_kg` (the cost of
+    /// transport needs it).
+    #[arg(long)]
+    pub mass_kg: Option<f64>,
 }
 
 /// Runs `peristalsis synth`: the trial generated from the model, then written as a video
@@ -197,10 +235,25 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         .and_then(|s| s.to_str())
         .unwrap_or("trial")
         .to_string();
-    let meta = synth_meta(args, &stem)?;
-    let n_markers = args.markers.unwrap_or(meta.robot.n_actuators);
-    let trial = generate(&synth_spec(args, &meta, n_markers));
     let format = output_format(args);
+    let meta = synth_meta(args, &stem, format)?;
+    let n_markers = args.markers.unwrap_or(meta.robot.n_actuators);
+    let spec = synth_spec(args, &meta, n_markers);
+    let trial = if args.stance_swing {
+        let gait = stance_swing(args);
+        crate::synth::gait::check(&gait, 60.0 / meta.robot.motor_rpm)
+            .map_err(crate::PipelineError::Usage)?;
+        if n_markers > meta.robot.n_actuators {
+            return Err(crate::PipelineError::Usage(format!(
+                "--markers {n_markers}: a stance/swing trial has one marker per actuator, at most {}",
+                meta.robot.n_actuators
+            ))
+            .into());
+        }
+        crate::synth::gait::generate_stance_swing(&spec, &gait)
+    } else {
+        generate(&spec)
+    };
     if let Some(video) = format.video() {
         if text_flags(args) || args.unit != UnitArg::Mm || args.no_time || args.reverse_x {
             return Err(crate::PipelineError::Usage(
@@ -225,8 +278,9 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
 
 /// The sidecar of the synthetic trial: `--meta` (markers, actuators, rate and calibration
 /// left to synth) or Table 1, with the flags' rpm, id, time column, unit scale and the
-/// design rest length unless `--estimate-rest-length`.
-fn synth_meta(args: &SynthArgs, stem: &str) -> anyhow::Result<TrialMeta> {
+/// design rest length unless `--estimate-rest-length`; the mass, and for a stance/swing
+/// MCAP the topics of its commands and power.
+fn synth_meta(args: &SynthArgs, stem: &str, format: SynthFormat) -> anyhow::Result<TrialMeta> {
     let mut meta = match &args.meta {
         Some(path) => {
             let mut m = TrialMeta::from_file(path)?;
@@ -252,6 +306,14 @@ fn synth_meta(args: &SynthArgs, stem: &str) -> anyhow::Result<TrialMeta> {
         meta.robot.segment_rest_length_m =
             Some(meta.robot.rest_length_m / meta.robot.n_actuators as f64);
     }
+    if args.mass_kg.is_some() {
+        meta.robot.mass_kg = args.mass_kg;
+    }
+    if args.stance_swing && format == SynthFormat::Mcap {
+        use peristalsis_ingest::mcap_io::signals::{COMMAND_TOPIC, POWER_TOPIC};
+        meta.gait.command_topic = Some(COMMAND_TOPIC.to_owned());
+        meta.gait.power_topic = Some(POWER_TOPIC.to_owned());
+    }
     meta.validate(&args.out)
         .context("synthetic trial settings")?;
     Ok(meta)
@@ -274,6 +336,22 @@ fn synth_spec(args: &SynthArgs, meta: &TrialMeta, n_markers: usize) -> SynthSpec
         n_markers,
         start_x_m: 1.0,
         seed: args.seed,
+    }
+}
+
+/// The stance/swing gait of the flags, defaults where a flag is not given.
+fn stance_swing(args: &SynthArgs) -> crate::synth::gait::StanceSwing {
+    let d = crate::synth::gait::StanceSwing::default();
+    crate::synth::gait::StanceSwing {
+        duty_factor: args.duty_factor.unwrap_or(d.duty_factor),
+        stride_m: args.stride_mm.map_or(d.stride_m, |v| v * 1e-3),
+        stance_slip_m: args.stance_slip_mm.map_or(d.stance_slip_m, |v| v * 1e-3),
+        ramp_s: args.ramp_s.unwrap_or(d.ramp_s),
+        lift_m: args.lift_mm.map_or(d.lift_m, |v| v * 1e-3),
+        first_onset_s: args.first_onset_s.unwrap_or(d.first_onset_s),
+        command_delay_s: args.command_delay_s.unwrap_or(d.command_delay_s),
+        mean_power_w: args.power_w.unwrap_or(d.mean_power_w),
+        mass_kg: args.mass_kg,
     }
 }
 
@@ -385,12 +463,13 @@ fn write_marker_trial(
             }
             let table: toml::Table = toml::from_str(&sidecar).context("sidecar as a table")?;
             let record = peristalsis_ingest::mcap_io::toml_to_record(&table);
-            peristalsis_ingest::write_mcap_file(
+            peristalsis_ingest::mcap_io::write_mcap_file_with_signals(
                 &args.out,
                 &export,
                 Some(&record),
                 Some(args.fps),
                 &peristalsis_ingest::McapWriteOptions::default(),
+                &signal_topics(trial, meta),
             )?;
         }
     }
@@ -401,6 +480,37 @@ fn write_marker_trial(
             .as_bytes(),
     )?;
     Ok(())
+}
+
+/// The command and power topics of a stance/swing trial, on the topics its sidecar names
+/// (none for other trials).
+fn signal_topics(
+    trial: &SynthTrial,
+    meta: &TrialMeta,
+) -> Vec<peristalsis_ingest::mcap_io::SignalTopic> {
+    use peristalsis_ingest::mcap_io::{SignalKind, SignalTopic};
+    let (Some(signals), Some(command), Some(power)) = (
+        &trial.signals,
+        &meta.gait.command_topic,
+        &meta.gait.power_topic,
+    ) else {
+        return Vec::new();
+    };
+    let rows = |i: usize| signals.command.iter().map(|c| c[i]).collect::<Vec<f64>>();
+    vec![
+        SignalTopic {
+            topic: command.clone(),
+            kind: SignalKind::Command,
+            time_s: signals.time_s.clone(),
+            values: (0..signals.time_s.len()).map(rows).collect(),
+        },
+        SignalTopic {
+            topic: power.clone(),
+            kind: SignalKind::Power,
+            time_s: signals.time_s.clone(),
+            values: signals.power_w.iter().map(|&p| vec![p]).collect(),
+        },
+    ]
 }
 
 /// The video formats of `synth`: frames rendered from the trial, the sidecar (scale,

@@ -477,6 +477,7 @@ fn loaded_trial(
         warnings: Vec::new(),
         source: out.join(id).join("states.parquet"),
         video: None,
+        signals: None,
     }
 }
 

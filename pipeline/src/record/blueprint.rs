@@ -260,6 +260,9 @@ pub(crate) fn default_blueprint(layout: Layout) -> Blueprint {
         TimeSeriesView::new("Marker velocity (m/s)")
             .with_origin("/velocity")
             .into(),
+        TimeSeriesView::new("Gait: stance per marker (head at the top)")
+            .with_origin("/gait")
+            .into(),
     ]);
 
     let trial = Horizontal::new([left.into(), right.into()]).with_column_shares([0.45, 0.55]);

@@ -503,6 +503,7 @@ mod tests {
         segment_strain: Vec<Vec<f64>>,
         marker_velocity_mps: Vec<Vec<f64>>,
         contact: Vec<Vec<bool>>,
+        gait_phase: Vec<Vec<peristalsis_models::gait::Phase>>,
         head_x_m: Vec<f64>,
         head_velocity_mps: Vec<f64>,
         fitted: Vec<FittedHeadCurve>,
@@ -555,6 +556,21 @@ mod tests {
                         .collect()
                 })
                 .collect();
+            // The gait stage's phases, here simply the contact.
+            let gait_phase = contact
+                .iter()
+                .map(|c| {
+                    c.iter()
+                        .map(|&on| {
+                            if on {
+                                peristalsis_models::gait::Phase::Stance
+                            } else {
+                                peristalsis_models::gait::Phase::Swing
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
             let head_x_m = x_m[0].clone();
             let head_velocity_mps = marker_velocity_mps[0].clone();
             let mut slip_x_m: Vec<f64> = time_s.iter().map(|&t| 0.0095 * t).collect();
@@ -582,6 +598,7 @@ mod tests {
                 segment_strain,
                 marker_velocity_mps,
                 contact,
+                gait_phase,
                 head_x_m,
                 head_velocity_mps,
                 fitted,
@@ -599,6 +616,7 @@ mod tests {
                 segment_strain: &self.segment_strain,
                 marker_velocity_mps: &self.marker_velocity_mps,
                 contact: &self.contact,
+                gait_phase: &self.gait_phase,
                 head_x_m: &self.head_x_m,
                 head_velocity_mps: &self.head_velocity_mps,
                 fitted: &self.fitted,
@@ -668,6 +686,9 @@ mod tests {
             "/head/velocity/measured",
             "/head/velocity/slip",
             "/head/velocity/both",
+            "/gait/stance/m0",
+            "/gait/stance/m1",
+            "/gait/stance/m2",
             "/fit",
             "/metadata",
         ]
@@ -716,6 +737,14 @@ mod tests {
         expect_series("velocity/m0", &data.marker_velocity_mps[0]);
         expect_series("velocity/m1", &data.marker_velocity_mps[1]);
         assert_eq!(summary.entity("velocity/m1").unwrap().rows, NUM_FRAMES - 1);
+        // The gait timeline: one point per anchored frame, styled as points.
+        let stance_frames = data.gait_phase[0]
+            .iter()
+            .filter(|p| **p == peristalsis_models::gait::Phase::Stance)
+            .count();
+        let gait = summary.entity("gait/stance/m0").unwrap();
+        assert_eq!((gait.rows, gait.static_rows), (stance_frames, 1));
+        assert!(gait.components.contains("SeriesPoints:markers"), "{:?}", gait.components);
         expect_series("head/position/measured", &data.head_x_m);
         expect_series("head/velocity/measured", &data.head_velocity_mps);
         expect_series("head/position/slip", &data.fitted[0].head_x_m);

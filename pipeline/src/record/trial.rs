@@ -39,10 +39,14 @@ use std::sync::Arc;
 use re_sdk::external::arrow::array::StringArray;
 use re_sdk::log::TimeColumn;
 use re_sdk::{EntityPath, RecordingStream, SerializedComponentBatch, SerializedComponentColumn};
+use peristalsis_models::gait::Phase;
 use re_sdk_types::archetypes::{
-    LineStrips2D, Points2D, Scalars, SeriesLines, Tensor, TextDocument, Transform3D,
+    LineStrips2D, Points2D, Scalars, SeriesLines, SeriesPoints, Tensor, TextDocument, Transform3D,
 };
-use re_sdk_types::components::{Color, LineStrip2D, Radius, ValueRange};
+use re_sdk_types::components::{Color, LineStrip2D, MarkerShape, Radius, ValueRange};
+
+/// Size of the gait timeline's points, UI points: neighbouring frames merge into a bar.
+const GAIT_MARKER_SIZE_UI_PT: f32 = 2.0;
 use re_sdk_types::datatypes::{TensorBuffer, TensorData};
 
 /// A fitted model curve for the head, one per fit variant.
@@ -77,6 +81,9 @@ pub struct RecordingInput<'a> {
     pub marker_velocity_mps: &'a [Vec<f64>],
     /// `contact[marker][frame]`: marker on the ground.
     pub contact: &'a [Vec<bool>],
+    /// `gait_phase[marker][frame]`: anchored (stance), swing or unknown, from the gait
+    /// stage; empty when there is none (the markers are then coloured by `contact`).
+    pub gait_phase: &'a [Vec<Phase>],
     /// Measured head position per frame, metres (NaN in gaps).
     pub head_x_m: &'a [f64],
     /// Measured head velocity per frame, metres per second.
@@ -115,6 +122,9 @@ impl RecordingInput<'_> {
         check_table("y_m", self.y_m, m, n)?;
         check_table("marker_velocity_mps", self.marker_velocity_mps, m, n)?;
         check_table("contact", self.contact, m, n)?;
+        if !self.gait_phase.is_empty() {
+            check_table("gait_phase", self.gait_phase, m, n)?;
+        }
         if self.segment_strain.len() > m.saturating_sub(1) {
             return Err(format!(
                 "segment_strain has {} segments but {m} markers allow at most {}",
@@ -247,7 +257,47 @@ pub(crate) fn log_trial(
     log_strain(path, rec, input)?;
     log_marker_velocities(path, rec, input)?;
     log_head(path, rec, input)?;
+    log_gait(path, rec, input)?;
     log_documents(path, rec, input)
+}
+
+/// Entity of a marker's stance series (`gait/stance/<marker>`).
+pub fn gait_stance_entity(marker: &str) -> EntityPath {
+    crate::record::child_path(&["gait", "stance"], marker)
+}
+
+/// The gait timeline: per marker a row of points at height `n - k` (head at the top) in
+/// every frame it is anchored, so the time series view reads as a gait diagram
+/// (Hildebrand style): stance is a bar, swing the space between bars.
+fn log_gait(
+    path: &Path,
+    rec: &RecordingStream,
+    input: &RecordingInput<'_>,
+) -> Result<(), RecordError> {
+    let n = input.gait_phase.len();
+    for (k, (marker, phase)) in input.markers.iter().zip(input.gait_phase).enumerate() {
+        let rows: Vec<usize> = (0..phase.len())
+            .filter(|&f| phase[f] == Phase::Stance)
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let entity = gait_stance_entity(marker);
+        let style = SeriesPoints::new()
+            .with_names([format!("{marker} stance")])
+            .with_colors([palette(k)])
+            .with_markers([MarkerShape::Square])
+            .with_marker_sizes([GAIT_MARKER_SIZE_UI_PT]);
+        rec.log_static(entity.clone(), &style)
+            .map_err(|err| RecordError::sdk(path, err))?;
+        let level = (n - k) as f64;
+        let columns: Vec<SerializedComponentColumn> = Scalars::new(rows.iter().map(|_| level))
+            .columns_of_unit_batches()
+            .map_err(|err| RecordError::serialization(path, &entity.to_string(), err))?
+            .collect();
+        send_columns(path, rec, entity, index_columns(input, &rows), columns)?;
+    }
+    Ok(())
 }
 
 /// The markers and the body outline of every frame, drawn with "above the ground" up.
@@ -402,7 +452,8 @@ fn log_documents(
     Ok(())
 }
 
-/// `markers`: one `Points2D` row per frame, gaps omitted, contact markers coloured.
+/// `markers`: one `Points2D` row per frame, gaps omitted, coloured by the gait phase
+/// (anchored, swing, unknown), or by the height contact without a gait.
 pub(crate) fn log_markers(
     path: &Path,
     rec: &RecordingStream,
@@ -424,10 +475,12 @@ pub(crate) fn log_markers(
             }
             positions.push((x_m as f32, y_m as f32));
             labels.push(name.as_str());
-            colors.push(if input.contact[k][f] {
-                contact_color
-            } else {
-                free_color
+            colors.push(match input.gait_phase.get(k).map(|p| p[f]) {
+                Some(Phase::Stance) => contact_color,
+                Some(Phase::Swing) => free_color,
+                Some(Phase::Unknown) => rgb(NEUTRAL_RGB),
+                None if input.contact[k][f] => contact_color,
+                None => free_color,
             });
         }
         lengths.push(positions.len() - before);

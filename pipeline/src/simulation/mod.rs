@@ -126,6 +126,7 @@ pub fn trial_meta(params: &SimParams, id: &str) -> TrialMeta {
             motor_rpm: 60.0 * params.cam_frequency_hz(),
             cam_revolutions_per_wave_passage: params.n_waves as f64,
             segment_rest_length_m: Some(params.rest_segment_length_m()),
+            mass_kg: Some(params.total_mass_kg),
         },
         calibration: Default::default(),
         ..TrialMeta::default()
@@ -182,6 +183,7 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
         )],
         source: PathBuf::from(format!("simulation:{id}")),
         video: None,
+        signals: None,
     }
 }
 

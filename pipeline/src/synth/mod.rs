@@ -13,6 +13,7 @@ use serde::Serialize;
 use crate::trial::derive::geometry_from_meta;
 
 pub mod export;
+pub mod gait;
 pub mod video;
 
 /// Ground truth of a synthetic trial.
@@ -89,7 +90,29 @@ pub struct SynthTrial {
     /// y, m.
     pub y_m: Vec<Vec<f64>>,
     /// The truth.
-    pub truth: SynthTruth,
+    pub truth: Truth,
+    /// Actuator commands and power (stance/swing trials, for MCAP output).
+    pub signals: Option<gait::SynthSignals>,
+}
+
+/// The ground truth of a synthetic trial: of the continuum model, or of a stance/swing gait.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum Truth {
+    /// [`generate`]: the continuum model of ch. 3.
+    Model(SynthTruth),
+    /// [`gait::generate_stance_swing`]: a stance/swing gait.
+    Gait(Box<gait::GaitTruth>),
+}
+
+impl Truth {
+    /// Frame rate, Hz.
+    pub fn frame_rate_hz(&self) -> f64 {
+        match self {
+            Self::Model(t) => t.frame_rate_hz,
+            Self::Gait(t) => t.frame_rate_hz,
+        }
+    }
 }
 
 /// SplitMix64 (the controller noise's seed expander) with Box-Muller normals: small,
@@ -125,7 +148,8 @@ impl Rng {
 /// `k * rest_length / n_actuators`). Positions follow the continuum model: the segment
 /// between two markers holds the integral of the clipped, `Q_strain`-scaled strain wave, and
 /// every point moves at `V_wave Q_strain (eps_c - Q_slip)` (eq. 3-10). Feet lift by the hoop's
-/// change in radius, `c / (2 pi)` (eq. 6-1).
+/// change in radius, `c / (2 pi)` (eq. 6-1). Tracking noise and dropouts as
+/// [`add_tracking_noise`] and [`add_dropouts`].
 pub fn generate(spec: &SynthSpec) -> SynthTrial {
     let r = &spec.meta.robot;
     let frequency_hz = r.motor_rpm / 60.0;
@@ -134,28 +158,15 @@ pub fn generate(spec: &SynthSpec) -> SynthTrial {
     let lambda_per_rad = geometry.wavelength_m() / TAU;
     let v_wave = geometry.wave_speed_mps();
     let spacing = geometry.actuator_spacing_m();
-    let n_frames = (spec.duration_s * spec.frame_rate_hz).round() as usize + 1;
-    let time_s: Vec<f64> = (0..n_frames)
-        .map(|i| i as f64 / spec.frame_rate_hz)
-        .collect();
+    let time_s = frame_times_s(spec.duration_s, spec.frame_rate_hz);
     let theta0 = spec.cam_phase_rad;
-    let mut rng = Rng::new(spec.seed);
+    let e0 = wave.integral(theta0);
     let mut x_m = Vec::with_capacity(spec.n_markers);
     let mut y_m = Vec::with_capacity(spec.n_markers);
-    let e0 = wave.integral(theta0);
-    let rho = spec.noise_ar1;
-    let innovation = (1.0 - rho * rho).max(0.0).sqrt();
-    let ar1 = |state: &mut Option<f64>, w: f64| {
-        let n = state.map_or(w, |prev| rho * prev + innovation * w);
-        *state = Some(n);
-        n
-    };
     for k in 0..spec.n_markers {
         let phase = geometry.actuator_phase_rad(k);
-        let mut xs = Vec::with_capacity(n_frames);
-        let mut ys = Vec::with_capacity(n_frames);
-        // Draws in the same order as white noise, so rho = 0 writes the same trial.
-        let (mut noise_x, mut noise_y) = (None::<f64>, None::<f64>);
+        let mut xs = Vec::with_capacity(time_s.len());
+        let mut ys = Vec::with_capacity(time_s.len());
         for &t in &time_s {
             let psi = theta0 + TAU * frequency_hz * t - phase;
             let x = spec.start_x_m - k as f64 * spacing
@@ -172,34 +183,23 @@ pub fn generate(spec: &SynthSpec) -> SynthTrial {
             .unwrap_or_else(|| {
                 cam::cable_displacement_m(psi, geometry.cam_radius_m, geometry.crank_arm_m)
             });
-            let y = c / TAU;
-            let nx = ar1(&mut noise_x, rng.normal());
-            let ny = ar1(&mut noise_y, rng.normal());
-            xs.push(x + spec.noise_sigma_m * nx);
-            ys.push(y + spec.noise_sigma_m * ny);
+            xs.push(x);
+            ys.push(c / TAU);
         }
         x_m.push(xs);
         y_m.push(ys);
     }
-    for _ in 0..spec.dropouts {
-        if spec.n_markers == 0 || n_frames <= spec.dropout_frames + 2 {
-            break;
-        }
-        let m = (rng.next_u64() % spec.n_markers as u64) as usize;
-        let start = 1 + (rng.next_u64() % (n_frames - spec.dropout_frames - 1) as u64) as usize;
-        for f in start..start + spec.dropout_frames {
-            x_m[m][f] = f64::NAN;
-            y_m[m][f] = f64::NAN;
-        }
-    }
-    let markers = (1..=spec.n_markers).map(|k| format!("P{k}")).collect();
+    let mut rng = Rng::new(spec.seed);
+    add_tracking_noise(&mut x_m, &mut y_m, spec.noise_sigma_m, spec.noise_ar1, &mut rng);
+    add_dropouts(&mut x_m, &mut y_m, spec.dropouts, spec.dropout_frames, &mut rng);
+    let markers = marker_names(spec.n_markers);
     let mean_speed_mps = v_wave * spec.q_strain * (wave.mean() - spec.q_slip);
     SynthTrial {
         markers,
         time_s,
         x_m,
         y_m,
-        truth: SynthTruth {
+        truth: Truth::Model(SynthTruth {
             q_strain: spec.q_strain,
             q_slip: spec.q_slip,
             eps_floor: spec.eps_floor,
@@ -211,6 +211,70 @@ pub fn generate(spec: &SynthSpec) -> SynthTrial {
             duration_s: spec.duration_s,
             seed: spec.seed,
             mean_speed_mps,
-        },
+        }),
+        signals: None,
+    }
+}
+
+/// Marker names head first: `P1`, `P2`, ...
+pub fn marker_names(n: usize) -> Vec<String> {
+    (1..=n).map(|k| format!("P{k}")).collect()
+}
+
+/// Frame times `0, 1 / rate, ...` up to `duration_s`, s.
+pub fn frame_times_s(duration_s: f64, frame_rate_hz: f64) -> Vec<f64> {
+    let n_frames = (duration_s * frame_rate_hz).round() as usize + 1;
+    (0..n_frames).map(|i| i as f64 / frame_rate_hz).collect()
+}
+
+/// Adds tracking noise to every position and height: per marker and axis
+/// `n_t = rho n_{t-1} + sqrt(1 - rho^2) sigma w_t` (AR(1), started stationary), drawn marker
+/// by marker, frame by frame, x before y (the order the committed fixtures were made in).
+pub fn add_tracking_noise(
+    x_m: &mut [Vec<f64>],
+    y_m: &mut [Vec<f64>],
+    sigma_m: f64,
+    rho: f64,
+    rng: &mut Rng,
+) {
+    let innovation = (1.0 - rho * rho).max(0.0).sqrt();
+    let ar1 = |state: &mut Option<f64>, w: f64| {
+        let n = state.map_or(w, |prev| rho * prev + innovation * w);
+        *state = Some(n);
+        n
+    };
+    for (xs, ys) in x_m.iter_mut().zip(y_m.iter_mut()) {
+        // Draws in the same order as white noise, so rho = 0 writes the same trial.
+        let (mut noise_x, mut noise_y) = (None::<f64>, None::<f64>);
+        for (x, y) in xs.iter_mut().zip(ys.iter_mut()) {
+            let nx = ar1(&mut noise_x, rng.normal());
+            let ny = ar1(&mut noise_y, rng.normal());
+            *x += sigma_m * nx;
+            *y += sigma_m * ny;
+        }
+    }
+}
+
+/// Cuts `dropouts` runs of `dropout_frames` missing samples (NaN) into random markers at
+/// random starts (never the first frame).
+pub fn add_dropouts(
+    x_m: &mut [Vec<f64>],
+    y_m: &mut [Vec<f64>],
+    dropouts: usize,
+    dropout_frames: usize,
+    rng: &mut Rng,
+) {
+    let n_markers = x_m.len();
+    let n_frames = x_m.first().map_or(0, Vec::len);
+    for _ in 0..dropouts {
+        if n_markers == 0 || n_frames <= dropout_frames + 2 {
+            break;
+        }
+        let m = (rng.next_u64() % n_markers as u64) as usize;
+        let start = 1 + (rng.next_u64() % (n_frames - dropout_frames - 1) as u64) as usize;
+        for f in start..start + dropout_frames {
+            x_m[m][f] = f64::NAN;
+            y_m[m][f] = f64::NAN;
+        }
     }
 }

@@ -180,7 +180,7 @@ pub fn write_video(
         VideoFormat::Png | VideoFormat::Tiff => write_image_folder(render, n, format, parent, out),
         VideoFormat::Mp4 | VideoFormat::Avi => {
             let size = format!("{}x{}", camera.render.width, camera.render.height);
-            let rate = format!("{}", trial.truth.frame_rate_hz);
+            let rate = format!("{}", trial.truth.frame_rate_hz());
             write_encoded_video(render, n, format, (&size, &rate), parent, out)
         }
     }

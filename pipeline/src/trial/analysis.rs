@@ -70,6 +70,8 @@ pub struct Analysis {
     pub trial: LoadedTrial,
     /// Derived quantities.
     pub derived: Derived,
+    /// The gait: stance and swing, cycles, body wave.
+    pub gait: peristalsis_models::gait::Gait,
     /// Geometry at the cycle frequency used.
     pub geometry: RobotGeometry,
     /// Actuator phase lag of each marker, rad.
@@ -98,6 +100,7 @@ pub fn analyze_loaded(
     options: &AnalyzeOptions,
 ) -> Result<Analysis, PipelineError> {
     let derived = derive_trial(&trial, &options.derive)?;
+    let gait = crate::trial::gait::gait_trial(&trial, &derived)?;
     let geometry = geometry_from_meta(&trial.meta, derived.cycle.frequency_hz);
     let marker_phase_rad = marker_phases(&trial, &derived, &geometry)?;
     let fitted_markers: Vec<usize> = match options.fit_markers {
@@ -110,6 +113,7 @@ pub fn analyze_loaded(
     Ok(Analysis {
         trial,
         derived,
+        gait,
         geometry,
         marker_phase_rad,
         fits,
@@ -139,6 +143,7 @@ impl Analysis {
     pub fn warnings(&self) -> Vec<String> {
         let mut w = self.trial.warnings.clone();
         w.extend(self.derived.warnings.iter().cloned());
+        w.extend(self.gait.warnings.iter().cloned());
         for f in &self.fits {
             match &f.status {
                 fit::FitStatus::NotConverged(reason) => w.push(format!(

@@ -174,6 +174,7 @@ impl Analysis {
             "slip_fraction": num(d.slip_fraction),
             "contact_fraction": d.contact_fraction.iter().map(|&c| num(c)).collect::<Vec<_>>(),
             "mean_phase_lag_rad": num(d.mean_phase_lag_rad),
+            "gait": self.gait_json(),
         })
     }
 }

@@ -3,6 +3,7 @@
 //! 1. [`load`]: ingest the export, recording or video with its sidecar
 //!    ([`peristalsis_ingest`]; videos are tracked here);
 //! 2. [`derive`]: strain, velocity, contact, cycle, speed ([`peristalsis_models::derive`]);
+//!    [`gait`]: stance and swing, cycles, body wave ([`peristalsis_models::gait`]);
 //! 3. [`fit`]: the position fits of eq. 3-10 and the measured-strain fit;
 //! 4. [`summary`], [`json`]: what the results say, for people and for programs;
 //! 5. [`write`], [`report`], [`tracking`]: the trial folder, its `report.html`, the
@@ -13,6 +14,7 @@
 pub mod analysis;
 pub mod derive;
 pub mod fit;
+pub mod gait;
 pub mod json;
 pub mod load;
 pub mod report;

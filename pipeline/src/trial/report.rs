@@ -37,6 +37,7 @@ pub fn trial_report(a: &Analysis) -> TrialReport {
         fitted,
         measured_strain_velocity_mps: measured,
         tracking: crate::trial::tracking::tracking_frames(&a.trial),
+        gait_bars: Some(a.gait_bars()),
     }
 }
 

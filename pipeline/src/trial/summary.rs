@@ -92,6 +92,7 @@ impl Analysis {
             reference: self.thesis_reference(),
             confidence: self.confidence_summary(),
             tracking: crate::trial::tracking::tracking_summary(&self.trial),
+            gait: Some(self.gait_summary()),
         }
     }
 

@@ -41,6 +41,7 @@ impl Analysis {
             segment_strain: &d.segment_strain,
             marker_velocity_mps: &d.marker_velocity_mps,
             contact: &d.contact,
+            gait_phase: &self.gait.phases,
             head_x_m: d.head_x_m(),
             head_velocity_mps: d.head_velocity_mps(),
             fitted: &curves,
@@ -54,8 +55,8 @@ impl Analysis {
         })
     }
 
-    /// Writes `<out>/<trial>/{tracks.parquet, derived.parquet, fit.json, derived.json, summary.md,
-    /// <trial>.rrd}`
+    /// Writes `<out>/<trial>/{tracks.parquet, derived.parquet, cycles.parquet, fit.json,
+    /// derived.json, summary.md, <trial>.rrd}`
     /// atomically: everything goes to a temporary folder that replaces the old one at the end.
     pub fn write(
         &self,
@@ -84,6 +85,9 @@ impl Analysis {
             output::write_parquet(&dir.join("tracks.parquet"), &mut tracks)?;
             let mut derived = derived_frame(self).map_err(|e| output::polars_err(dir, e))?;
             output::write_parquet(&dir.join("derived.parquet"), &mut derived)?;
+            let mut cycles = crate::trial::gait::cycles_frame(self)
+                .map_err(|e| output::polars_err(dir, e))?;
+            output::write_parquet(&dir.join("cycles.parquet"), &mut cycles)?;
             let json = serde_json::to_string_pretty(&self.fit_json()).map_err(|e| {
                 PipelineError::Output {
                     path: dir.join("fit.json"),
@@ -114,8 +118,8 @@ impl Analysis {
 }
 
 /// `derived.parquet`: one row per frame and marker (head to tail), with the marker's
-/// velocity, local strain and contact, and the segment from this marker to the next one
-/// (null for the tail marker).
+/// velocity, local strain, contact and gait phase, and the segment from this marker to the
+/// next one (null for the tail marker).
 pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
     let d = &a.derived;
     let (nf, nm) = (d.n_frames(), d.markers.len());
@@ -129,6 +133,7 @@ pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
     let mut v = Vec::with_capacity(n);
     let mut strain = Vec::with_capacity(n);
     let mut contact = Vec::with_capacity(n);
+    let mut phase = Vec::with_capacity(n);
     let mut seg_len = Vec::with_capacity(n);
     let mut seg_strain = Vec::with_capacity(n);
     let mut seg_rest = Vec::with_capacity(n);
@@ -142,6 +147,7 @@ pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
             v.push(opt(d.marker_velocity_mps[m][f]));
             strain.push(opt(d.marker_strain[m][f]));
             contact.push(d.x_m[m][f].is_finite().then_some(d.contact[m][f]));
+            phase.push(crate::trial::gait::phase_name(a, m, f));
             let seg = (m + 1 < nm).then_some(m);
             seg_len.push(seg.and_then(|s| opt(d.segment_length_m[s][f])));
             seg_strain.push(seg.and_then(|s| opt(d.segment_strain[s][f])));
@@ -161,6 +167,7 @@ pub fn derived_frame(a: &Analysis) -> PolarsResult<DataFrame> {
             Column::new("velocity_mps".into(), v),
             Column::new("local_strain".into(), strain),
             Column::new("contact".into(), contact),
+            Column::new("phase".into(), phase),
             Column::new("segment_length_m".into(), seg_len),
             Column::new("segment_strain".into(), seg_strain),
             Column::new("segment_rest_length_m".into(), seg_rest),

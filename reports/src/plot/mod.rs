@@ -10,17 +10,20 @@
 //! note instead of an SVG, never an error: errors are reserved for a failing backend.
 //!
 //! Line plots are in `lines`, heatmaps in `heatmap`, strip plots and histograms in
-//! `distribution`; this module holds the figure, the sizes and the range helpers.
+//! `distribution`, the gait diagram in `gait`; this module holds the figure, the sizes and
+//! the range helpers.
 
 use serde::Serialize;
 
 use crate::ReportError;
 
 mod distribution;
+mod gait;
 mod heatmap;
 mod lines;
 
 pub use distribution::{histogram, median, strip_plot};
+pub use gait::{GaitBars, gait_diagram};
 pub use heatmap::{HeatY, Heatmap, Scale, downsample, heatmap};
 pub use lines::{Axes, Line, decimate, line_panels, line_plot};
 

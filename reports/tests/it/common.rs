@@ -71,6 +71,7 @@ pub fn summary(id: &str, n_frames: usize, markers: usize) -> TrialSummary {
         reference: ThesisReference::SecondPrototype,
         confidence: None,
         tracking: None,
+        gait: None,
     }
 }
 
@@ -118,6 +119,7 @@ pub fn trial(id: &str, n_frames: usize, markers: usize) -> TrialReport {
         head_velocity_mps,
         fitted,
         tracking: None,
+        gait_bars: None,
     }
 }
 
