@@ -83,14 +83,20 @@ impl GaitMeta {
             return Err(bad("stance_speed_mps", "a positive speed in m/s"));
         }
         if !(self.min_phase_s.is_finite() && (0.0..=MAX_MIN_PHASE_S).contains(&self.min_phase_s)) {
-            return Err(bad("min_phase_s", "a duration from 0 to 60 s (default 0.1)"));
+            return Err(bad(
+                "min_phase_s",
+                "a duration from 0 to 60 s (default 0.1)",
+            ));
         }
         for (field, topic) in [
             ("command_topic", &self.command_topic),
             ("power_topic", &self.power_topic),
         ] {
             if topic.as_ref().is_some_and(|t| t.trim().is_empty()) {
-                return Err(bad(field, "an MCAP topic name, e.g. \"/actuators/command\""));
+                return Err(bad(
+                    field,
+                    "an MCAP topic name, e.g. \"/actuators/command\"",
+                ));
             }
         }
         Ok(())

@@ -42,6 +42,7 @@ pub mod winanalyze;
 
 pub use encoding::TextEncoding;
 pub use error::IngestError;
+pub use gait_meta::GaitMeta;
 pub use inspect::{FrameRateSource, InspectReport, MarkerReport, inspect};
 pub use load::{
     LoadOptions, LoadedTrial, Progress, SourceFormat, TrialSignals, load_mcap, load_trial,
@@ -50,7 +51,6 @@ pub use load::{
 pub use mcap_io::{
     McapCompression, McapExport, McapInfo, McapWriteOptions, read_mcap_file, write_mcap_file,
 };
-pub use gait_meta::GaitMeta;
 pub use meta::{AxisSign, Calibration, DEFAULT_MIN_CONFIDENCE, RobotMeta, TrialMeta};
 pub use tracks::{Tracks, read_tracks_parquet};
 pub use winanalyze::{

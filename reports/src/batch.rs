@@ -37,6 +37,10 @@ pub struct SummaryRow {
     /// `_ci95_low` and `_ci95_high`; `rmse_position_m`, `rmse_velocity_mps` (None, null in
     /// JSON, when not converged).
     pub fits: BTreeMap<String, BTreeMap<String, Option<f64>>>,
+    /// Trial-level gait numbers by column name (`gait_duty_factor_mean`, ...; None where
+    /// not measured). Manifests written before the gait stage have none.
+    #[serde(default)]
+    pub gait: BTreeMap<String, Option<f64>>,
     /// Warnings joined by `; `.
     pub warnings: String,
 }
@@ -45,6 +49,15 @@ impl SummaryRow {
     /// Whether the trial failed.
     pub fn is_failed(&self) -> bool {
         self.status != "ok" || self.error.is_some()
+    }
+
+    /// A finite gait column `name` (`gait_duty_factor_mean`, ...).
+    pub fn gait(&self, name: &str) -> Option<f64> {
+        self.gait
+            .get(name)
+            .copied()
+            .flatten()
+            .filter(|v| v.is_finite())
     }
 
     /// A finite fitted value `field` of `variant`.
@@ -172,6 +185,18 @@ fn numeric_columns(rows: &[&BatchRow], variants: &[String]) -> Vec<Column<'stati
             3,
         ),
     ];
+    for (name, header, scale, digits) in [
+        ("gait_duty_factor_mean", "duty factor", 1.0, 3),
+        ("gait_stride_length_m_mean", "stride per cycle (mm)", 1e3, 2),
+    ] {
+        if rows.iter().any(|r| r.summary.gait(name).is_some()) {
+            columns.push((
+                header.into(),
+                Box::new(move |r: &BatchRow| r.summary.gait(name).map(|v| v * scale)),
+                digits,
+            ));
+        }
+    }
     for v in variants {
         for (field, header, scale, digits) in [
             ("q_strain", "Q_strain", 1.0, 4),

@@ -2,6 +2,8 @@
 //! simulations and controller runs, the fitted Q values per variant, and head position and
 //! velocity of all runs overlaid over time and over time in cycles.
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
 
 use crate::ReportError;
@@ -64,6 +66,11 @@ pub struct ComparisonRun {
     pub head_x_m: Vec<f64>,
     /// Head velocity, m/s.
     pub head_velocity_mps: Vec<f64>,
+    /// The gait columns (`gait_duty_factor_mean`, `gait_duty_factor_sd`, ...; empty when
+    /// the run has no gait record).
+    pub gait: BTreeMap<String, Option<f64>>,
+    /// The body wave's direction (`head_to_tail`, ...).
+    pub gait_direction: Option<String>,
     /// The run's own report relative to the comparison report.
     pub report_href: Option<String>,
 }
@@ -82,6 +89,7 @@ struct ComparisonPage {
     title: String,
     subtitle: String,
     runs: Table,
+    gait: Table,
     fits: Table,
     head_position: Figure,
     head_velocity: Figure,
@@ -103,6 +111,7 @@ pub fn comparison_html(report: &ComparisonReport) -> Result<String, ReportError>
         title: comparison_title(report),
         subtitle: comparison_subtitle(report),
         runs,
+        gait: gait_table(report),
         fits,
         head_position,
         head_velocity,
@@ -150,6 +159,56 @@ fn runs_table(report: &ComparisonReport) -> Table {
         ]);
     }
     runs
+}
+
+/// The gait table: one row per run, each measure `mean ± sd` over its complete cycles.
+fn gait_table(report: &ComparisonReport) -> Table {
+    let mut t = Table::new(
+        "comparison-gait",
+        &[
+            "run",
+            "cycles",
+            "duty factor",
+            "cycle time (s)",
+            "stride (mm)",
+            "slip in stance (mm)",
+            "swing speed (mm/s)",
+            "wave speed (m/s)",
+            "markers per wave",
+            "wave direction",
+        ],
+        "No runs.",
+    );
+    for r in &report.runs {
+        let get = |name: &str| r.gait.get(name).copied().flatten();
+        let spread = |measure: &str, scale: f64, digits: usize| match (
+            get(&format!("gait_{measure}_mean")),
+            get(&format!("gait_{measure}_sd")),
+        ) {
+            (Some(m), Some(sd)) => {
+                format!("{}\n± {}", num(m * scale, digits), num(sd * scale, digits))
+            }
+            (Some(m), None) => num(m * scale, digits),
+            _ => "-".into(),
+        };
+        t.rows.push(vec![
+            Cell::text(format!("{} ({})", r.id, r.kind.name())),
+            Cell::num(opt(get("gait_complete_cycles"), 0, 1.0)),
+            Cell::num(spread("duty_factor", 1.0, 3)),
+            Cell::num(spread("cycle_time_s", 1.0, 3)),
+            Cell::num(spread("stride_length_m", 1e3, 2)),
+            Cell::num(spread("stance_slip_m", 1e3, 2)),
+            Cell::num(spread("swing_speed_mps", 1e3, 1)),
+            Cell::num(spread("wave_speed_mps", 1.0, 4)),
+            Cell::num(spread("markers_per_wave", 1.0, 2)),
+            Cell::text(
+                r.gait_direction
+                    .as_deref()
+                    .map_or("-".into(), |d| d.replace('_', " ")),
+            ),
+        ]);
+    }
+    t
 }
 
 /// The fits table: one row per run and fitted variant; a variant that did not converge

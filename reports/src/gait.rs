@@ -233,7 +233,11 @@ pub fn gait_fact_rows(g: &GaitSummary, sep: &str) -> Vec<[String; 3]> {
             ),
             String::new(),
         ),
-        row("duty factor", o.duty_factor.text(3, 1.0, sep), String::new()),
+        row(
+            "duty factor",
+            o.duty_factor.text(3, 1.0, sep),
+            String::new(),
+        ),
         row(
             "cycle time (s)",
             o.cycle_time_s.text(3, 1.0, sep),
@@ -355,7 +359,9 @@ pub(crate) fn gait_page(g: &GaitSummary, bars: &GaitBars) -> Result<GaitPage, Re
         "",
     );
     for [a, b, c] in gait_fact_rows(g, " ") {
-        facts.rows.push(vec![Cell::text(a), Cell::num(b), Cell::text(c)]);
+        facts
+            .rows
+            .push(vec![Cell::text(a), Cell::num(b), Cell::text(c)]);
     }
     let (headers, rows) = marker_rows(g, "\n");
     let markers = table("gait-markers", &headers, rows, "No markers.");

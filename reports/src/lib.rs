@@ -31,8 +31,8 @@ pub use markdown::{
     TrackingSummary, TrialSummary, fit_table_markdown, stance_notes, tracking_markdown,
     trial_markdown,
 };
-pub use simulation::{SimulationReport, simulation_html};
 pub use plot::GaitBars;
+pub use simulation::{SimulationReport, simulation_html};
 pub use trial::{
     FittedCurve, TrackedStill, TrackingFrames, TrackingReport, TrialReport, tracking_html,
     trial_html,

@@ -310,8 +310,8 @@ fn trial_signals(
     };
     let command = pick("command_topic", &meta.gait.command_topic);
     let power = pick("power_topic", &meta.gait.power_topic);
-    let signals = (command.is_some() || power.is_some())
-        .then(|| Box::new(TrialSignals { command, power }));
+    let signals =
+        (command.is_some() || power.is_some()).then(|| Box::new(TrialSignals { command, power }));
     (signals, warnings)
 }
 

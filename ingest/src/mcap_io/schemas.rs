@@ -141,7 +141,9 @@ impl Reader<'_> {
     ) -> Result<(), IngestError> {
         let channel = self.channels.get(&header.channel_id);
         let schema = channel.map(|c| c.report.schema.clone()).unwrap_or_default();
-        let encoding = channel.map(|c| c.report.message_encoding.clone()).unwrap_or_default();
+        let encoding = channel
+            .map(|c| c.report.message_encoding.clone())
+            .unwrap_or_default();
         let error = |message: String| IngestError::McapMessage {
             path: self.path.to_path_buf(),
             topic: topic.clone(),

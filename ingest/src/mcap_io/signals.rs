@@ -56,8 +56,8 @@ pub(super) struct SignalSamples {
 
 /// The values and time of one signal message; `Err` says what was expected.
 pub(super) fn parse_signal(data: &[u8], log_time_ns: u64) -> Result<(u64, Vec<f64>), String> {
-    let msg: Value = serde_json::from_slice(data)
-        .map_err(|e| format!("{e}; expected a JSON signal message"))?;
+    let msg: Value =
+        serde_json::from_slice(data).map_err(|e| format!("{e}; expected a JSON signal message"))?;
     let Value::Object(map) = msg else {
         return Err("expected a JSON object".into());
     };
@@ -98,7 +98,11 @@ pub(super) fn parse_signal(data: &[u8], log_time_ns: u64) -> Result<(u64, Vec<f6
 }
 
 /// The samples of `topic` in time order, as seconds from `first_frame_ns`.
-pub(super) fn signal_track(topic: &str, mut samples: SignalSamples, first_frame_ns: u64) -> SignalTrack {
+pub(super) fn signal_track(
+    topic: &str,
+    mut samples: SignalSamples,
+    first_frame_ns: u64,
+) -> SignalTrack {
     samples.rows.sort_by_key(|r| r.0);
     let width = samples.rows.iter().map(|r| r.1.len()).max().unwrap_or(0);
     let mut values = vec![Vec::with_capacity(samples.rows.len()); width];
@@ -123,13 +127,15 @@ pub(super) fn record_topics(record: &BTreeMap<String, String>) -> BTreeSet<Strin
     ["gait.command_topic", "gait.power_topic"]
         .iter()
         .filter_map(|k| record.get(*k))
-        .map(|v| match toml::from_str::<toml::Table>(&format!("v = {v}")) {
-            Ok(t) => t
-                .get("v")
-                .and_then(toml::Value::as_str)
-                .map_or_else(|| v.clone(), str::to_owned),
-            Err(_) => v.clone(),
-        })
+        .map(
+            |v| match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+                Ok(t) => t
+                    .get("v")
+                    .and_then(toml::Value::as_str)
+                    .map_or_else(|| v.clone(), str::to_owned),
+                Err(_) => v.clone(),
+            },
+        )
         .collect()
 }
 
@@ -218,21 +224,38 @@ mod tests {
     // with the log time, `null` as a missing value; and the errors' wording.
     #[test]
     fn signal_messages_in_their_layouts() {
-        let (ns, v) =
-            parse_signal(br#"{"timestamp":{"sec":2,"nsec":5},"values":[1.5,null,-2]}"#, 9).unwrap();
+        let (ns, v) = parse_signal(
+            br#"{"timestamp":{"sec":2,"nsec":5},"values":[1.5,null,-2]}"#,
+            9,
+        )
+        .unwrap();
         assert_eq!(ns, 2_000_000_005);
         assert_eq!(v[0], 1.5);
         assert!(v[1].is_nan());
         assert_eq!(v[2], -2.0);
         assert_eq!(parse_signal(br#"{"data":[3]}"#, 7).unwrap(), (7, vec![3.0]));
-        assert_eq!(parse_signal(br#"{"power_w":4.25}"#, 1).unwrap(), (1, vec![4.25]));
+        assert_eq!(
+            parse_signal(br#"{"power_w":4.25}"#, 1).unwrap(),
+            (1, vec![4.25])
+        );
         assert_eq!(parse_signal(br#"{"data":4.0}"#, 1).unwrap(), (1, vec![4.0]));
         let e = parse_signal(br#"{"volts":1}"#, 0).unwrap_err();
         assert!(e.contains("`values`") && e.contains("`power_w`"), "{e}");
-        assert!(parse_signal(br#"{"values":["a"]}"#, 0).unwrap_err().contains("not a number"));
+        assert!(
+            parse_signal(br#"{"values":["a"]}"#, 0)
+                .unwrap_err()
+                .contains("not a number")
+        );
         assert!(parse_signal(b"[1]", 0).is_err());
-        let many = format!("{{\"values\":[{}]}}", vec!["1"; MAX_SIGNAL_VALUES + 1].join(","));
-        assert!(parse_signal(many.as_bytes(), 0).unwrap_err().contains("at most"));
+        let many = format!(
+            "{{\"values\":[{}]}}",
+            vec!["1"; MAX_SIGNAL_VALUES + 1].join(",")
+        );
+        assert!(
+            parse_signal(many.as_bytes(), 0)
+                .unwrap_err()
+                .contains("at most")
+        );
     }
 
     // Guards the clock: samples sorted, times from the first marker frame (earlier ones

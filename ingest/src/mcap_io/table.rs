@@ -36,6 +36,12 @@ impl Reader<'_> {
             .find(|(_, f)| !f.rows.is_empty())
             .map(|(id, _)| *id);
         self.mark_skipped_channels(chosen, annotation_channel);
+        for ch in self.channels.values_mut() {
+            if ch.kind.is_none() && self.signals.contains_key(&ch.report.topic) {
+                ch.report.skipped =
+                    Some("not markers: read as a signal topic (sidecar `gait`)".to_owned());
+            }
+        }
         self.info.channels = self.channels.values().map(|c| c.report.clone()).collect();
         self.info.metadata_records = self.metadata_order.clone();
         self.info.marker_schema = chosen;

@@ -76,7 +76,15 @@ pub fn write_mcap<W: Write + Seek>(
     frame_rate_hz: Option<f64>,
     options: &McapWriteOptions,
 ) -> Result<W, IngestError> {
-    write_mcap_with_signals(output, path, table, trial_record, frame_rate_hz, options, &[])
+    write_mcap_with_signals(
+        output,
+        path,
+        table,
+        trial_record,
+        frame_rate_hz,
+        options,
+        &[],
+    )
 }
 
 /// [`write_mcap`] with signal topics (actuator commands, power) after the marker frames,

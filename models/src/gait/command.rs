@@ -216,7 +216,11 @@ mod tests {
             .iter()
             .map(|t| {
                 let u = (t - 0.4 + 0.5).rem_euclid(1.0) - 0.5;
-                if u.abs() < 0.3 { Phase::Stance } else { Phase::Swing }
+                if u.abs() < 0.3 {
+                    Phase::Stance
+                } else {
+                    Phase::Swing
+                }
             })
             .collect();
         let commands = CommandSeries {
@@ -225,7 +229,11 @@ mod tests {
         };
         let c = commanded_vs_realised(&t, &[phase], &[0], &commands, 1.0, 0.01);
         assert_eq!(c.markers.len(), 1);
-        assert!((c.markers[0].delay_s - 0.1).abs() < 2e-3, "{:?}", c.markers[0]);
+        assert!(
+            (c.markers[0].delay_s - 0.1).abs() < 2e-3,
+            "{:?}",
+            c.markers[0]
+        );
         assert!((c.lag_rad.mean.to_degrees() - 36.0).abs() < 0.8);
     }
 

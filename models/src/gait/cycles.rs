@@ -117,7 +117,12 @@ impl StanceLine {
 /// The least-squares line through the finite samples of `run` between `from_s` and `to_s`
 /// shortened by [`STANCE_CORE_TRIM`] at either end; all of the run's samples when the core
 /// holds fewer than 3; `None` with fewer than 2 finite samples.
-pub fn stance_line(s: &MarkerSeries<'_>, run: &PhaseRun, from_s: f64, to_s: f64) -> Option<StanceLine> {
+pub fn stance_line(
+    s: &MarkerSeries<'_>,
+    run: &PhaseRun,
+    from_s: f64,
+    to_s: f64,
+) -> Option<StanceLine> {
     let trim = STANCE_CORE_TRIM * (to_s - from_s);
     let (lo, hi) = (from_s + trim, to_s - trim);
     let pick = |core: bool| -> Vec<(f64, f64)> {
@@ -182,7 +187,8 @@ fn stretch_cycles(
     let onsets: Vec<usize> = (from + 1..to)
         .filter(|&k| runs[k].phase == Phase::Stance && runs[k - 1].phase == Phase::Swing)
         .collect();
-    out.onsets_s.extend(onsets.iter().map(|&k| s.start_s(runs, k)));
+    out.onsets_s
+        .extend(onsets.iter().map(|&k| s.start_s(runs, k)));
     if onsets.is_empty() {
         out.partial += 1;
         return;
@@ -236,11 +242,12 @@ mod tests {
     /// A marker sampled at 10 Hz: stance (sliding back 1 mm/s) for 6 samples, swing
     /// (100 mm/s) for 4, three times over, starting in swing for 2 samples.
     fn hand_marker() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        let pattern: Vec<f64> = std::iter::repeat_n(0.1, 2)
-            .chain((0..3).flat_map(|_| {
-                std::iter::repeat_n(-0.001, 6).chain(std::iter::repeat_n(0.1, 4))
-            }))
-            .collect();
+        let pattern: Vec<f64> =
+            std::iter::repeat_n(0.1, 2)
+                .chain((0..3).flat_map(|_| {
+                    std::iter::repeat_n(-0.001, 6).chain(std::iter::repeat_n(0.1, 4))
+                }))
+                .collect();
         let t: Vec<f64> = (0..pattern.len()).map(|i| i as f64 * 0.1).collect();
         // Position: the integral of the velocity pattern (sample i moves by v_i * 0.1 s).
         let mut x = vec![0.0];
@@ -278,9 +285,21 @@ mod tests {
             assert!((c.swing_start_s - (0.75 + j as f64)).abs() < 1e-9);
             assert!((c.cycle_time_s - 1.0).abs() < 1e-9);
             assert!((c.duty_factor - 0.6).abs() < 1e-9);
-            assert!((c.stance_slip_m - 0.0006).abs() < 1e-9, "{}", c.stance_slip_m);
-            assert!((c.stride_length_m - 0.0394).abs() < 1e-9, "{}", c.stride_length_m);
-            assert!((c.swing_speed_mps - 0.1).abs() < 1e-9, "{}", c.swing_speed_mps);
+            assert!(
+                (c.stance_slip_m - 0.0006).abs() < 1e-9,
+                "{}",
+                c.stance_slip_m
+            );
+            assert!(
+                (c.stride_length_m - 0.0394).abs() < 1e-9,
+                "{}",
+                c.stride_length_m
+            );
+            assert!(
+                (c.swing_speed_mps - 0.1).abs() < 1e-9,
+                "{}",
+                c.swing_speed_mps
+            );
         }
     }
 

@@ -6,7 +6,8 @@
 //!
 //! [`measure_gait`] runs the steps in order, each a function named after what it does:
 //! [`phases::stance_threshold_mps`] -> [`phases::classify_samples`] ->
-//! [`phases::phase_runs`] -> [`phases::drop_short_phases`] (per marker) ->
+//! [`phases::trust_inner_samples`] -> [`phases::phase_runs`] ->
+//! [`phases::drop_short_phases`] (per marker) ->
 //! [`cycles::marker_cycles`] -> [`slip_ratios`] -> [`marker_summary`] ->
 //! [`contact_agreement`] -> [`wave::onset_lags`] -> [`wave::body_wave`] ->
 //! [`command::commanded_vs_realised`] and [`command::cost_of_transport`] (when the trial
@@ -97,6 +98,9 @@ pub struct GaitInput<'a> {
     pub segment_rest_length_m: &'a [f64],
     /// The actuator under each marker.
     pub actuators: &'a [usize],
+    /// Samples at either end of a stretch of data whose velocity is not trusted: half the
+    /// velocity's smoothing window (`Derived::savgol_window_samples / 2`).
+    pub edge_samples: usize,
     /// The trial's cycle frequency, Hz.
     pub cycle_frequency_hz: f64,
     /// Stride of the lossless model (eq. 2-1), m.
@@ -212,10 +216,9 @@ pub fn measure_gait(input: &GaitInput<'_>, options: &GaitOptions) -> Result<Gait
     let mut partial_cycles = 0;
     for (m, (x, v)) in input.x_m.iter().zip(input.velocity_mps).enumerate() {
         let threshold_mps = phases::stance_threshold_mps(v, options);
-        let runs = phases::drop_short_phases(
-            phases::phase_runs(&phases::classify_samples(v, threshold_mps)),
-            min_len,
-        );
+        let mut samples = phases::classify_samples(v, threshold_mps);
+        phases::trust_inner_samples(&mut samples, input.edge_samples);
+        let runs = phases::drop_short_phases(phases::phase_runs(&samples), min_len);
         let series = cycles::MarkerSeries {
             marker: m,
             time_s: input.time_s,
@@ -326,7 +329,11 @@ pub fn marker_summary(
 
 /// `a / b`, NaN for `b = 0`.
 fn share(a: usize, b: usize) -> f64 {
-    if b == 0 { f64::NAN } else { a as f64 / b as f64 }
+    if b == 0 {
+        f64::NAN
+    } else {
+        a as f64 / b as f64
+    }
 }
 
 /// Frames (known phase, finite position) where stance coincides with height contact and
@@ -413,7 +420,12 @@ mod tests {
             stance_speed_fraction: 1.0,
             ..GaitOptions::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("stance_speed_fraction"));
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("stance_speed_fraction")
+        );
         let bad = GaitOptions {
             stance_speed_mps: Some(-1.0),
             ..GaitOptions::default()
@@ -482,6 +494,7 @@ mod tests {
             contact: &contact,
             segment_rest_length_m: &[0.025],
             actuators: &[0, 1],
+            edge_samples: 0,
             cycle_frequency_hz: 1.0,
             predicted_stride_m: 0.05,
             mean_speed_mps: 0.04,

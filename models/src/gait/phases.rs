@@ -1,7 +1,8 @@
 //! Stance (anchored) and swing phases of one marker from its forward ground speed: the
 //! threshold ([`stance_threshold_mps`]), the samples classified ([`classify_samples`]),
-//! runs of one phase ([`phase_runs`]), phases too short to be real removed
-//! ([`drop_short_phases`]) and the time of each change ([`transition_time_s`]).
+//! the samples at the ends of the data not trusted ([`trust_inner_samples`]), runs of one
+//! phase ([`phase_runs`]), phases too short to be real removed ([`drop_short_phases`]) and
+//! the time of each change ([`transition_time_s`]).
 
 use serde::Serialize;
 
@@ -63,6 +64,35 @@ pub fn classify_samples(velocity_mps: &[f64], threshold_mps: f64) -> Vec<Phase> 
             }
         })
         .collect()
+}
+
+/// Marks the first and last `edge` samples of every stretch of known samples unknown: their
+/// velocity comes from a shrunken smoothing window (at the last sample a 3-point or
+/// one-sided fit), several times noisier than inside, so a phase there would be a guess.
+pub fn trust_inner_samples(phases: &mut [Phase], edge: usize) {
+    if edge == 0 {
+        return;
+    }
+    let n = phases.len();
+    let mut i = 0;
+    while i < n {
+        if phases[i] == Phase::Unknown {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && phases[i] != Phase::Unknown {
+            i += 1;
+        }
+        let len = i - start;
+        let cut = edge.min(len);
+        for p in &mut phases[start..start + cut] {
+            *p = Phase::Unknown;
+        }
+        for p in &mut phases[i - edge.min(len)..i] {
+            *p = Phase::Unknown;
+        }
+    }
 }
 
 /// A run of samples `start..end` of one phase.
@@ -144,8 +174,10 @@ fn absorb_short_interior_runs(runs: &mut Vec<PhaseRun>, min_len: usize) {
     let mut prev: Vec<Option<usize>> = (0..n).map(|i| i.checked_sub(1)).collect();
     let mut next: Vec<Option<usize>> = (0..n).map(|i| (i + 1 < n).then_some(i + 1)).collect();
     let mut alive = vec![true; n];
-    let interior = |runs: &[PhaseRun], prev: &[Option<usize>], next: &[Option<usize>], k: usize| {
-        match (prev[k], next[k]) {
+    let interior =
+        |runs: &[PhaseRun], prev: &[Option<usize>], next: &[Option<usize>], k: usize| match (
+            prev[k], next[k],
+        ) {
             (Some(p), Some(q)) => {
                 runs[k].is_known()
                     && runs[p].is_known()
@@ -154,8 +186,7 @@ fn absorb_short_interior_runs(runs: &mut Vec<PhaseRun>, min_len: usize) {
                     && runs[q].phase == runs[p].phase
             }
             _ => false,
-        }
-    };
+        };
     let mut heap: BinaryHeap<Reverse<(usize, usize)>> = (0..n)
         .filter(|&k| runs[k].len() < min_len && interior(runs, &prev, &next, k))
         .map(|k| Reverse((runs[k].len(), k)))
@@ -221,9 +252,17 @@ pub fn phases_of_runs(runs: &[PhaseRun], n: usize) -> Vec<Phase> {
 /// velocity crosses the threshold between samples `i - 1` and `i`, linearly interpolated,
 /// s. Falls back to the midpoint when the two samples do not straddle the threshold (a
 /// change placed there by [`drop_short_phases`] always does; this only guards rounding).
-pub fn transition_time_s(time_s: &[f64], velocity_mps: &[f64], threshold_mps: f64, i: usize) -> f64 {
+pub fn transition_time_s(
+    time_s: &[f64],
+    velocity_mps: &[f64],
+    threshold_mps: f64,
+    i: usize,
+) -> f64 {
     let (ta, tb) = (time_s[i - 1], time_s[i]);
-    let (va, vb) = (velocity_mps[i - 1] - threshold_mps, velocity_mps[i] - threshold_mps);
+    let (va, vb) = (
+        velocity_mps[i - 1] - threshold_mps,
+        velocity_mps[i] - threshold_mps,
+    );
     let u = va / (va - vb);
     if u.is_finite() && (0.0..=1.0).contains(&u) {
         ta + u * (tb - ta)
@@ -299,10 +338,16 @@ mod tests {
             lengths(&runs),
             vec![(U, 2), (S, 10), (U, 5), (S, 9), (U, 2)]
         );
-        assert_eq!(
-            phases_of_runs(&runs, 28)[10..17],
-            [S, S, U, U, U, U, U]
-        );
+        assert_eq!(phases_of_runs(&runs, 28)[10..17], [S, S, U, U, U, U, U]);
+    }
+
+    // Guards the trust in the inner samples: 2 at each end of each stretch (the trial's ends
+    // and either side of a gap) become unknown; a stretch of 3 is unknown whole.
+    #[test]
+    fn stretch_edges_are_not_trusted() {
+        let mut p = expand(&[(S, 6), (U, 1), (W, 3), (U, 2), (S, 5)]);
+        trust_inner_samples(&mut p, 2);
+        assert_eq!(p, expand(&[(U, 2), (S, 2), (U, 10), (S, 1), (U, 2)]));
     }
 
     // Guards the change time: v goes 0.02 -> 0.08 m/s between t = 1.00 and 1.01 s, the

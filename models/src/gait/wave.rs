@@ -117,15 +117,16 @@ impl WaveDesign {
 pub struct BodyWave {
     /// Lag of the stance onsets between neighbouring markers, s (signed).
     pub lag_s: Stat,
-    /// Wave speed over the body: each pair's rest spacing over its lag, m/s (magnitude).
+    /// Wave speed over the body, m/s (magnitude): the rest spacings the wave crossed over
+    /// the time it took ([`body_wave`]).
     pub wave_speed_mps: Stat,
     /// Wave speed times the cycle time, m.
     pub wavelength_m: Stat,
-    /// Cycle time over lag: marker spacings per wavelength.
+    /// Cycle time over the mean lag: marker spacings per wavelength.
     pub markers_per_wave: Stat,
     /// Which way the wave runs.
     pub direction: WaveDirection,
-    /// Lags shorter than a frame interval, not turned into a speed (the wave would be
+    /// Lags shorter than a frame interval, left out of the speed (the wave would be
     /// faster than the camera can tell).
     pub unresolved_lags: usize,
     /// Every lag sample.
@@ -134,10 +135,13 @@ pub struct BodyWave {
     pub design: WaveDesign,
 }
 
-/// The wave from the lags: per lag sample `speed = rest spacing / |lag|`,
-/// `wavelength = speed x cycle time`, `markers per wave = cycle time / |lag|`, where the rest
-/// spacing is the pair's segment rest length (the undeformed length strain refers to,
-/// eq. 3-1, so the speed compares with eq. 3-5) and the cycle time the trial's.
+/// The wave from the lags. The speed is the distance the wave crossed over the time it
+/// took, `sum of rest spacings / sum of |lag|` over the lag samples, where a pair's rest
+/// spacing is its segment rest length (the undeformed length strain refers to, eq. 3-1, so
+/// the speed compares with eq. 3-5's V_wave): a mean of single ratios would be ruled by the
+/// shortest lags. `wavelength = speed x cycle time`, `markers per wave = cycle time / mean
+/// |lag|`. Their sd is the lags' relative sd carried over to first order
+/// (`sd(|lag|) / mean(|lag|)` times the value); `n` is the number of lags.
 pub fn body_wave(
     lags: Vec<OnsetLag>,
     rest_spacing_m: &[f64],
@@ -145,15 +149,12 @@ pub fn body_wave(
     frame_step_s: f64,
     design: WaveDesign,
 ) -> BodyWave {
-    let resolved: Vec<&OnsetLag> = lags
+    let resolved: Vec<(f64, f64)> = lags
         .iter()
         .filter(|l| l.lag_s.abs() >= frame_step_s)
+        .filter_map(|l| rest_spacing_m.get(l.pair).map(|&d| (d, l.lag_s.abs())))
+        .filter(|(d, _)| d.is_finite())
         .collect();
-    let speed = |l: &OnsetLag| {
-        rest_spacing_m
-            .get(l.pair)
-            .map_or(f64::NAN, |d| d / l.lag_s.abs())
-    };
     let positive = lags.iter().filter(|l| l.lag_s > 0.0).count();
     let direction = if lags.is_empty() {
         WaveDirection::None
@@ -164,11 +165,29 @@ pub fn body_wave(
     } else {
         WaveDirection::Mixed
     };
+    let abs_lag = Stat::of(resolved.iter().map(|r| r.1));
+    let (wave_speed_mps, wavelength_m, markers_per_wave) = if abs_lag.n == 0 {
+        (Stat::EMPTY, Stat::EMPTY, Stat::EMPTY)
+    } else {
+        let speed =
+            resolved.iter().map(|r| r.0).sum::<f64>() / resolved.iter().map(|r| r.1).sum::<f64>();
+        let cv = abs_lag.sd / abs_lag.mean;
+        let carried = |value: f64| Stat {
+            mean: value,
+            sd: value * cv,
+            n: abs_lag.n,
+        };
+        (
+            carried(speed),
+            carried(speed * cycle_time_s),
+            carried(cycle_time_s / abs_lag.mean),
+        )
+    };
     BodyWave {
         lag_s: Stat::of(lags.iter().map(|l| l.lag_s)),
-        wave_speed_mps: Stat::of(resolved.iter().map(|l| speed(l))),
-        wavelength_m: Stat::of(resolved.iter().map(|l| speed(l) * cycle_time_s)),
-        markers_per_wave: Stat::of(resolved.iter().map(|l| cycle_time_s / l.lag_s.abs())),
+        wave_speed_mps,
+        wavelength_m,
+        markers_per_wave,
         direction,
         unresolved_lags: lags.len() - resolved.len(),
         lags,
@@ -188,27 +207,47 @@ mod tests {
         let onsets = vec![vec![1.0, 2.0, 3.0], vec![1.2, 2.2, 5.9]];
         let lags = onset_lags(&onsets, 1.0);
         assert_eq!(lags.len(), 2);
-        assert!(lags.iter().all(|l| (l.lag_s - 0.2).abs() < 1e-12 && l.pair == 0));
+        assert!(
+            lags.iter()
+                .all(|l| (l.lag_s - 0.2).abs() < 1e-12 && l.pair == 0)
+        );
     }
 
-    // Guards the wave numbers by hand: spacing 27.5 mm, lag 0.185 s, cycle 1.11 s:
-    // speed 0.14865 m/s, wavelength 0.165 m, 6 markers per wave, head to tail; a lag below
-    // a frame interval is counted, not divided by.
+    // Guards the wave numbers by hand: spacing 27.5 mm, lags 0.15 and 0.22 s (mean 0.185,
+    // sd 0.0495), cycle 1.11 s: speed 0.055 m / 0.37 s = 0.14865 m/s (not the mean of
+    // 0.1833 and 0.1250), wavelength 0.165 m, 6 markers per wave, each with a relative sd
+    // of 0.0495 / 0.185; a lag below a frame interval is counted, not divided by.
     #[test]
     fn wave_speed_and_length_by_hand() {
         let lags = vec![
-            OnsetLag { pair: 0, onset_s: 0.0, lag_s: 0.185 },
-            OnsetLag { pair: 1, onset_s: 0.0, lag_s: 0.185 },
-            OnsetLag { pair: 1, onset_s: 1.0, lag_s: 0.001 },
+            OnsetLag {
+                pair: 0,
+                onset_s: 0.0,
+                lag_s: 0.15,
+            },
+            OnsetLag {
+                pair: 1,
+                onset_s: 0.0,
+                lag_s: 0.22,
+            },
+            OnsetLag {
+                pair: 1,
+                onset_s: 1.0,
+                lag_s: 0.001,
+            },
         ];
         let design = WaveDesign::new(0.33, 12, 2, 54.0, &[1, 1]);
         let w = body_wave(lags, &[0.0275, 0.0275], 1.11, 0.01, design);
         assert_eq!(w.direction, WaveDirection::HeadToTail);
         assert_eq!(w.unresolved_lags, 1);
         assert_eq!(w.wave_speed_mps.n, 2);
-        assert!((w.wave_speed_mps.mean - 0.0275 / 0.185).abs() < 1e-12);
-        assert!((w.wavelength_m.mean - 0.0275 / 0.185 * 1.11).abs() < 1e-12);
+        let speed = 0.055 / 0.37;
+        assert!((w.wave_speed_mps.mean - speed).abs() < 1e-12);
+        let cv = (0.035f64 * 0.035 * 2.0).sqrt() / 0.185;
+        assert!((w.wave_speed_mps.sd - speed * cv).abs() < 1e-12);
+        assert!((w.wavelength_m.mean - speed * 1.11).abs() < 1e-12);
         assert!((w.markers_per_wave.mean - 6.0).abs() < 1e-12);
+        assert!((w.markers_per_wave.sd - 6.0 * cv).abs() < 1e-12);
         assert_eq!(w.lag_s.n, 3);
     }
 
@@ -229,11 +268,18 @@ mod tests {
     #[test]
     fn direction_from_the_sign_of_the_lags() {
         let design = WaveDesign::new(0.33, 12, 2, 54.0, &[1]);
-        let lag = |l: f64| OnsetLag { pair: 0, onset_s: 0.0, lag_s: l };
+        let lag = |l: f64| OnsetLag {
+            pair: 0,
+            onset_s: 0.0,
+            lag_s: l,
+        };
         let back = body_wave(vec![lag(-0.2); 5], &[0.03], 1.0, 0.01, design);
         assert_eq!(back.direction, WaveDirection::TailToHead);
         let mixed = body_wave(vec![lag(-0.2), lag(0.2)], &[0.03], 1.0, 0.01, design);
         assert_eq!(mixed.direction, WaveDirection::Mixed);
-        assert_eq!(body_wave(Vec::new(), &[], 1.0, 0.01, design).direction, WaveDirection::None);
+        assert_eq!(
+            body_wave(Vec::new(), &[], 1.0, 0.01, design).direction,
+            WaveDirection::None
+        );
     }
 }

@@ -13,6 +13,7 @@ use crate::error::PipelineError;
 use crate::output::{self, write_atomic};
 use crate::trial::Analysis;
 use crate::trial::fit::{FIT_FIELDS, VARIANTS, estimate_part, fit_json_key};
+use crate::trial::gait::gait_frame_columns;
 
 /// The summary row of a trial that failed with `error`.
 pub(crate) fn failed_row(input: &TrialInput, error: String) -> SummaryRow {
@@ -64,6 +65,7 @@ pub(crate) fn analysis_row(id: &str, a: &Analysis) -> SummaryRow {
         body_lengths_per_min: fin(d.speed.body_lengths_per_min),
         efficiency: fin(d.speed.efficiency),
         fits,
+        gait: crate::trial::gait::gait_columns_from_json(&a.gait_json()),
         warnings: a.warnings().join("; "),
     }
 }
@@ -111,11 +113,18 @@ pub fn summary_frame(rows: &[SummaryRow]) -> PolarsResult<DataFrame> {
             }
         }
     }
+    columns.extend(gait_columns(rows));
     columns.push(Column::new(
         "warnings".into(),
         s(&|r| Some(r.warnings.clone())),
     ));
     DataFrame::new(n, columns)
+}
+
+/// The trial-level gait columns ([`crate::trial::gait::GAIT_COLUMNS`]), always present so that summaries of
+/// different batches share them (null where a trial has no value).
+fn gait_columns(rows: &[SummaryRow]) -> Vec<Column> {
+    gait_frame_columns(&rows.iter().map(|r| &r.gait).collect::<Vec<_>>())
 }
 
 /// Writes `summary.parquet`, `summary.csv` and `summary.md` atomically.

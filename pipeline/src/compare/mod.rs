@@ -17,7 +17,7 @@ use rrd::log_comparison;
 
 pub mod rrd;
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Component, Path, PathBuf};
 
 use peristalsis_reports::{
@@ -79,6 +79,11 @@ pub struct CompareRun {
     pub segment_x_m: Vec<f64>,
     /// `run.json`, if any.
     pub run_json: Option<Value>,
+    /// The gait columns of `derived.json`'s `gait` record (`gait_duty_factor_mean`, ...;
+    /// the batch summary's); empty for folders written before the gait stage.
+    pub gait: BTreeMap<String, Option<f64>>,
+    /// The body wave's direction of that record (`head_to_tail`, ...).
+    pub gait_direction: Option<String>,
 }
 
 impl CompareRun {
@@ -379,6 +384,7 @@ pub fn load_run(dir: &Path) -> Result<CompareRun, PipelineError> {
     if kind == SourceKind::Controller && mean_activation_pct.is_none() {
         tracing::warn!(dir = %dir.display(), "controller run.json without mean_activation_pct");
     }
+    let gait_record = derived_json.as_ref().and_then(|d| d.get("gait"));
     let mid = derived.markers.len() / 2;
     Ok(CompareRun {
         id,
@@ -400,6 +406,10 @@ pub fn load_run(dir: &Path) -> Result<CompareRun, PipelineError> {
         segment_marker: derived.markers[mid].clone(),
         segment_x_m: derived.x_m[mid].clone(),
         run_json,
+        gait: gait_record.map_or_else(BTreeMap::new, crate::trial::gait::gait_columns_from_json),
+        gait_direction: gait_record
+            .and_then(|g| g["wave_direction"].as_str())
+            .map(str::to_owned),
     })
 }
 
@@ -550,7 +560,8 @@ fn fit_field(row: Option<&FitRow>, field: &str) -> Option<f64> {
 /// `cycle_time_s`, `stride_length_m`, `efficiency`, `slip_fraction`, `mean_activation_pct`,
 /// then `<variant>_status` and `<variant>_<field>` for every variant of [`VARIANTS`] and
 /// `q_strain`, `q_slip`, `eps_floor` (the clipping plane), each with `_se`, `_ci95_low`,
-/// `_ci95_high`, then `rmse_position_m`, `rmse_velocity_mps` (null where not fitted).
+/// `_ci95_high`, then `rmse_position_m`, `rmse_velocity_mps` (null where not fitted), then
+/// the gait columns ([`gait_columns`]).
 pub fn comparison_frame(runs: &[CompareRun]) -> PolarsResult<DataFrame> {
     let n = runs.len();
     let opt = |v: f64| v.is_finite().then_some(v);
@@ -607,7 +618,68 @@ pub fn comparison_frame(runs: &[CompareRun]) -> PolarsResult<DataFrame> {
             ));
         }
     }
+    columns.extend(gait_columns(runs));
     DataFrame::new(n, columns)
+}
+
+/// The gait columns of the comparison: those of the batch summary
+/// ([`crate::trial::gait::GAIT_COLUMNS`]) and `gait_wave_direction`.
+fn gait_columns(runs: &[CompareRun]) -> Vec<Column> {
+    let mut columns =
+        crate::trial::gait::gait_frame_columns(&runs.iter().map(|r| &r.gait).collect::<Vec<_>>());
+    columns.push(Column::new(
+        "gait_wave_direction".into(),
+        runs.iter()
+            .map(|r| r.gait_direction.clone())
+            .collect::<Vec<_>>(),
+    ));
+    columns
+}
+
+/// `comparison.md`'s gait table: each run's duty factor, cycle, stride, slip, swing speed
+/// and body wave (mean ± sd over its cycles).
+fn gait_markdown(runs: &[CompareRun]) -> String {
+    let mut out = String::from(
+        "\n## Gait\n\nMean ± sd over each run's complete cycles (stance onset to stance onset).\n\n\
+         | run | source | cycles | duty factor | cycle (s) | stride (mm) | slip in stance (mm) | swing speed (mm/s) | wave speed (m/s) | markers per wave | wave direction |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in runs {
+        let g = |name: &str, scale: f64, digits: usize| {
+            let get = |suffix: &str| {
+                r.gait
+                    .get(&format!("gait_{name}_{suffix}"))
+                    .copied()
+                    .flatten()
+            };
+            match (get("mean"), get("sd")) {
+                (Some(m), Some(sd)) => {
+                    format!("{} ± {}", fmt(m * scale, digits), fmt(sd * scale, digits))
+                }
+                (Some(m), None) => fmt(m * scale, digits),
+                _ => "-".into(),
+            }
+        };
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.id.replace('|', "/"),
+            r.kind.name(),
+            r.gait
+                .get("gait_complete_cycles")
+                .copied()
+                .flatten()
+                .map_or("-".into(), |c| format!("{c:.0}")),
+            g("duty_factor", 1.0, 3),
+            g("cycle_time_s", 1.0, 3),
+            g("stride_length_m", 1e3, 2),
+            g("stance_slip_m", 1e3, 2),
+            g("swing_speed_mps", 1e3, 1),
+            g("wave_speed_mps", 1.0, 4),
+            g("markers_per_wave", 1.0, 2),
+            r.gait_direction.as_deref().unwrap_or("-"),
+        ));
+    }
+    out
 }
 
 fn fmt(v: f64, digits: usize) -> String {
@@ -649,6 +721,7 @@ pub fn comparison_markdown(title: &str, runs: &[CompareRun]) -> String {
                 .map_or("-".into(), |a| format!("{a:.1}")),
         ));
     }
+    out.push_str(&gait_markdown(runs));
     out.push_str("\n## Fits per run\n");
     for r in runs {
         out.push_str(&format!(
@@ -724,6 +797,8 @@ pub fn comparison_report(title: &str, runs: &[CompareRun], out: &Path) -> Compar
                 time_s: r.time_s.clone(),
                 head_x_m: r.head_x_m.clone(),
                 head_velocity_mps: r.head_velocity_mps.clone(),
+                gait: r.gait.clone(),
+                gait_direction: r.gait_direction.clone(),
                 report_href: r
                     .dir
                     .join("report.html")

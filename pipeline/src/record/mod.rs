@@ -744,7 +744,11 @@ mod tests {
             .count();
         let gait = summary.entity("gait/stance/m0").unwrap();
         assert_eq!((gait.rows, gait.static_rows), (stance_frames, 1));
-        assert!(gait.components.contains("SeriesPoints:markers"), "{:?}", gait.components);
+        assert!(
+            gait.components.contains("SeriesPoints:markers"),
+            "{:?}",
+            gait.components
+        );
         expect_series("head/position/measured", &data.head_x_m);
         expect_series("head/velocity/measured", &data.head_velocity_mps);
         expect_series("head/position/slip", &data.fitted[0].head_x_m);

@@ -36,10 +36,10 @@ use crate::record::write_atomic_recording;
 use std::path::Path;
 use std::sync::Arc;
 
+use peristalsis_models::gait::Phase;
 use re_sdk::external::arrow::array::StringArray;
 use re_sdk::log::TimeColumn;
 use re_sdk::{EntityPath, RecordingStream, SerializedComponentBatch, SerializedComponentColumn};
-use peristalsis_models::gait::Phase;
 use re_sdk_types::archetypes::{
     LineStrips2D, Points2D, Scalars, SeriesLines, SeriesPoints, Tensor, TextDocument, Transform3D,
 };

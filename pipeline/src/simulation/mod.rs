@@ -21,7 +21,8 @@ pub mod rrd;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use peristalsis_ingest::{LoadedTrial, RobotMeta, SourceFormat, Tracks, TrialMeta};
+use peristalsis_ingest::mcap_io::SignalTrack;
+use peristalsis_ingest::{LoadedTrial, RobotMeta, SourceFormat, Tracks, TrialMeta, TrialSignals};
 use peristalsis_models::sim::summary::SimSummary;
 use peristalsis_models::sim::{self, SimError, SimParams, SimRun};
 use polars::prelude::*;
@@ -183,7 +184,19 @@ pub fn loaded_trial(run: &SimRun, id: &str, from_s: f64) -> LoadedTrial {
         )],
         source: PathBuf::from(format!("simulation:{id}")),
         video: None,
-        signals: None,
+        // The commands are exact: the gait stage compares the feet's anchoring with them.
+        signals: Some(Box::new(TrialSignals {
+            command: Some(SignalTrack {
+                topic: "simulation: actuator_command_m (eq. 7-1)".into(),
+                time_s: run.time_s[i0..].to_vec(),
+                values: run
+                    .actuator_command_m
+                    .iter()
+                    .map(|c| c[i0..].to_vec())
+                    .collect(),
+            }),
+            power: None,
+        })),
     }
 }
 

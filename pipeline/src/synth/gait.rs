@@ -186,8 +186,9 @@ pub struct GaitTruth {
     /// `head_to_tail`.
     pub direction: &'static str,
     /// The minimum phase the complete cycles are counted with, s (the gait stage's
-    /// default): a stance onset counts when at least this much of the trial precedes it,
-    /// and a cycle's closing onset when at least this much follows.
+    /// default): a stance onset counts when at least this much of the trial, plus half the
+    /// default velocity window (0.05 s, whose velocities the gait stage does not trust at
+    /// an end), precedes it, and a cycle's closing onset when as much follows.
     pub min_phase_s: f64,
     /// Every stance onset within the trial, per marker, s.
     pub stance_onsets_s: Vec<Vec<f64>>,
@@ -239,7 +240,7 @@ pub fn check(g: &StanceSwing, cycle_s: f64) -> Result<(), String> {
     if !(g.stride_m.is_finite() && g.stride_m > 0.0) {
         return Err("--stride-mm: expected a positive length".into());
     }
-    if !g.stance_slip_m.is_finite() || !(g.lift_m.is_finite() && g.lift_m >= 0.0) {
+    if !(g.stance_slip_m.is_finite() && g.lift_m.is_finite() && g.lift_m >= 0.0) {
         return Err("--stance-slip-mm and --lift-mm: expected finite lengths (lift >= 0)".into());
     }
     let shortest = d.min(1.0 - d) * cycle_s;
@@ -287,16 +288,31 @@ pub fn generate_stance_swing(spec: &SynthSpec, g: &StanceSwing) -> SynthTrial {
         );
     }
     let mut rng = Rng::new(spec.seed);
-    add_tracking_noise(&mut x_m, &mut y_m, spec.noise_sigma_m, spec.noise_ar1, &mut rng);
-    add_dropouts(&mut x_m, &mut y_m, spec.dropouts, spec.dropout_frames, &mut rng);
+    add_tracking_noise(
+        &mut x_m,
+        &mut y_m,
+        spec.noise_sigma_m,
+        spec.noise_ar1,
+        &mut rng,
+    );
+    add_dropouts(
+        &mut x_m,
+        &mut y_m,
+        spec.dropouts,
+        spec.dropout_frames,
+        &mut rng,
+    );
     let duration_s = time_s.last().copied().unwrap_or(0.0);
     let onsets: Vec<Vec<f64>> = (0..spec.n_markers)
         .map(|k| onsets_within(onset(k), cycle_s, duration_s))
         .collect();
     let min_phase_s = peristalsis_ingest::gait_meta::DEFAULT_MIN_PHASE_S;
+    // The velocity within half a smoothing window of an end is not trusted (gait stage).
+    let margin_s =
+        min_phase_s + 0.5 * peristalsis_models::derive::DeriveOptions::default().savgol_window_s;
     let complete_cycles = onsets
         .iter()
-        .map(|o| complete_cycles(o, duration_s, min_phase_s))
+        .map(|o| complete_cycles(o, duration_s, margin_s))
         .collect();
     let mean_speed_mps = g.stride_m / cycle_s;
     let mean_power_w = mean_power(g.mean_power_w, cycle_s, duration_s);

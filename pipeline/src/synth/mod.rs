@@ -190,8 +190,20 @@ pub fn generate(spec: &SynthSpec) -> SynthTrial {
         y_m.push(ys);
     }
     let mut rng = Rng::new(spec.seed);
-    add_tracking_noise(&mut x_m, &mut y_m, spec.noise_sigma_m, spec.noise_ar1, &mut rng);
-    add_dropouts(&mut x_m, &mut y_m, spec.dropouts, spec.dropout_frames, &mut rng);
+    add_tracking_noise(
+        &mut x_m,
+        &mut y_m,
+        spec.noise_sigma_m,
+        spec.noise_ar1,
+        &mut rng,
+    );
+    add_dropouts(
+        &mut x_m,
+        &mut y_m,
+        spec.dropouts,
+        spec.dropout_frames,
+        &mut rng,
+    );
     let markers = marker_names(spec.n_markers);
     let mean_speed_mps = v_wave * spec.q_strain * (wave.mean() - spec.q_slip);
     SynthTrial {

@@ -43,7 +43,13 @@ fn wave_design(trial: &LoadedTrial, actuators: &[usize]) -> WaveDesign {
         .windows(2)
         .map(|w| w[1].saturating_sub(w[0]).max(1))
         .collect();
-    WaveDesign::new(r.rest_length_m, r.n_actuators, r.n_waves, r.motor_rpm, &steps)
+    WaveDesign::new(
+        r.rest_length_m,
+        r.n_actuators,
+        r.n_waves,
+        r.motor_rpm,
+        &steps,
+    )
 }
 
 /// The commands and power of the trial's signal topics, as the gait stage reads them.
@@ -75,6 +81,7 @@ pub fn gait_trial(trial: &LoadedTrial, derived: &Derived) -> Result<Gait, Pipeli
         contact: &derived.contact,
         segment_rest_length_m: &derived.segment_rest_length_m,
         actuators: &actuators,
+        edge_samples: derived.savgol_window_samples / 2,
         cycle_frequency_hz: derived.cycle.frequency_hz,
         predicted_stride_m: derived.speed.predicted_stride_m,
         mean_speed_mps: derived.speed.mean_speed_mps,
@@ -83,12 +90,11 @@ pub fn gait_trial(trial: &LoadedTrial, derived: &Derived) -> Result<Gait, Pipeli
         power: power.as_ref(),
         mass_kg: trial.meta.robot.mass_kg,
     };
-    let mut gait = gait::measure_gait(&input, &gait_options(trial)).map_err(|e| {
-        PipelineError::Analysis {
+    let mut gait =
+        gait::measure_gait(&input, &gait_options(trial)).map_err(|e| PipelineError::Analysis {
             path: trial.source.clone(),
             message: e.to_string(),
-        }
-    })?;
+        })?;
     if trial.signals.is_none() && !trial.meta.gait.topics().is_empty() && !is_mcap(trial) {
         gait.warnings.push(
             "gait: `gait.command_topic` / `gait.power_topic` name MCAP topics; this trial is \
@@ -196,7 +202,11 @@ impl Analysis {
                     row.insert("stance_fraction".into(), num(m.stance_fraction));
                     row.insert(
                         "contact_fraction".into(),
-                        num(d.contact_fraction.get(m.marker).copied().unwrap_or(f64::NAN)),
+                        num(d
+                            .contact_fraction
+                            .get(m.marker)
+                            .copied()
+                            .unwrap_or(f64::NAN)),
                     );
                     row.insert("contact_agreement".into(), num(m.contact_agreement));
                     row.insert("complete_cycles".into(), json!(m.complete_cycles));
@@ -275,35 +285,44 @@ impl Analysis {
         }
         Value::Object(out)
     }
+}
 
-    /// The trial-level gait numbers of the batch summary, by column name
-    /// ([`GAIT_COLUMNS`]).
-    pub fn gait_columns(&self) -> BTreeMap<String, Option<f64>> {
-        let g = &self.gait;
-        let fin = |v: f64| v.is_finite().then_some(v);
-        let mut out = BTreeMap::new();
-        for (name, s) in measure_stats(&g.overall) {
-            out.insert(format!("gait_{name}_mean"), fin(s.mean));
-            out.insert(format!("gait_{name}_sd"), fin(s.sd));
-        }
-        let w = &g.wave;
-        for (name, s) in [
-            ("wave_speed_mps", w.wave_speed_mps),
-            ("wavelength_m", w.wavelength_m),
-            ("markers_per_wave", w.markers_per_wave),
-        ] {
-            out.insert(format!("gait_{name}_mean"), fin(s.mean));
-            out.insert(format!("gait_{name}_sd"), fin(s.sd));
-        }
-        out.insert("gait_complete_cycles".into(), Some(g.cycles.len() as f64));
-        out.insert("gait_partial_cycles".into(), Some(g.partial_cycles as f64));
-        out.insert("gait_contact_agreement".into(), fin(g.contact_agreement));
-        out.insert(
-            "gait_cost_of_transport".into(),
-            g.transport.and_then(|t| t.cost_of_transport).and_then(fin),
-        );
-        out
+/// The trial-level gait columns of the batch summary and the comparison, from a
+/// `derived.json` `gait` record (so a folder read back gives the same numbers): `{mean,
+/// sd}` of each measure as `gait_<measure>_mean` / `_sd`, the counts, the agreement with
+/// contact and the cost of transport ([`GAIT_COLUMNS`]); null where the record has none.
+pub fn gait_columns_from_json(record: &Value) -> BTreeMap<String, Option<f64>> {
+    let mut out = BTreeMap::new();
+    for name in GAIT_COLUMNS {
+        let key = name.trim_start_matches("gait_");
+        let value = if let Some(measure) = key.strip_suffix("_mean") {
+            record[measure]["mean"].as_f64()
+        } else if let Some(measure) = key.strip_suffix("_sd") {
+            record[measure]["sd"].as_f64()
+        } else if key == "cost_of_transport" {
+            record["transport"]["cost_of_transport"].as_f64()
+        } else {
+            record[key].as_f64()
+        };
+        out.insert(name.to_owned(), value.filter(|v| v.is_finite()));
     }
+    out
+}
+
+/// The [`GAIT_COLUMNS`] of a table with one row per map (a trial's or a run's gait
+/// columns), null where a row has no value.
+pub fn gait_frame_columns(rows: &[&BTreeMap<String, Option<f64>>]) -> Vec<Column> {
+    GAIT_COLUMNS
+        .iter()
+        .map(|&name| {
+            Column::new(
+                name.into(),
+                rows.iter()
+                    .map(|r| r.get(name).copied().flatten())
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect()
 }
 
 /// The batch summary's gait columns, in order.
@@ -417,7 +436,10 @@ fn report_measures(m: &GaitMeasures) -> peristalsis_reports::gait::GaitMeasures 
 /// How the threshold was set, in one sentence.
 fn settings_sentence(o: &GaitOptions) -> String {
     let threshold = match o.stance_speed_mps {
-        Some(v) => format!("its forward ground speed is below {:.1} mm/s (`gait.stance_speed_mps`)", v * 1e3),
+        Some(v) => format!(
+            "its forward ground speed is below {:.1} mm/s (`gait.stance_speed_mps`)",
+            v * 1e3
+        ),
         None => format!(
             "its forward ground speed is below {} of its swing speed (the {:.0}th percentile of \
              its forward velocity; `gait.stance_speed_fraction`)",
@@ -560,8 +582,15 @@ impl Analysis {
         peristalsis_reports::GaitBars {
             markers: self.derived.markers.clone(),
             stance_s: phases.iter().map(|p| intervals(p, Phase::Stance)).collect(),
-            unknown_s: phases.iter().map(|p| intervals(p, Phase::Unknown)).collect(),
-            time_range_s: if n > 0 { (edge(0), edge(n)) } else { (f64::NAN, f64::NAN) },
+            unknown_s: phases
+                .iter()
+                .map(|p| intervals(p, Phase::Unknown))
+                .collect(),
+            time_range_s: if n > 0 {
+                (edge(0), edge(n))
+            } else {
+                (f64::NAN, f64::NAN)
+            },
         }
     }
 }

@@ -85,8 +85,8 @@ impl Analysis {
             output::write_parquet(&dir.join("tracks.parquet"), &mut tracks)?;
             let mut derived = derived_frame(self).map_err(|e| output::polars_err(dir, e))?;
             output::write_parquet(&dir.join("derived.parquet"), &mut derived)?;
-            let mut cycles = crate::trial::gait::cycles_frame(self)
-                .map_err(|e| output::polars_err(dir, e))?;
+            let mut cycles =
+                crate::trial::gait::cycles_frame(self).map_err(|e| output::polars_err(dir, e))?;
             output::write_parquet(&dir.join("cycles.parquet"), &mut cycles)?;
             let json = serde_json::to_string_pretty(&self.fit_json()).map_err(|e| {
                 PipelineError::Output {

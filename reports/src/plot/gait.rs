@@ -36,7 +36,11 @@ pub fn gait_diagram(name: &str, caption: &str, bars: &GaitBars) -> Result<Figure
     let n = bars.markers.len();
     let (t0, t1) = bars.time_range_s;
     if n == 0 || !(t0.is_finite() && t1.is_finite() && t1 > t0) {
-        return Ok(Figure::note(name, caption, "No frames to draw a gait from."));
+        return Ok(Figure::note(
+            name,
+            caption,
+            "No frames to draw a gait from.",
+        ));
     }
     if bars.stance_s.iter().all(Vec::is_empty) {
         return Ok(Figure::note(
@@ -139,7 +143,13 @@ mod tests {
         let f = gait_diagram("gait-diagram", "c", &bars).unwrap();
         let svg = f.svg.unwrap();
         let stance = svg.split("class=\"stance\"").nth(1).unwrap();
-        let d = stance.split("d=\"").nth(1).unwrap().split('"').next().unwrap();
+        let d = stance
+            .split("d=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap();
         assert_eq!(d.matches('M').count(), 3);
         assert!(svg.contains("head\n</text>"), "row label");
         let none = GaitBars {

@@ -433,7 +433,11 @@ fn cell_group(h: &Heatmap<'_>, runs: &[String]) -> String {
 }
 
 /// Puts the cells first, under plotters' axes: right after the opening `<svg ...>` tag.
-pub(super) fn insert_under_axes(svg: &mut String, group: &str, name: &str) -> Result<(), ReportError> {
+pub(super) fn insert_under_axes(
+    svg: &mut String,
+    group: &str,
+    name: &str,
+) -> Result<(), ReportError> {
     let at = svg
         .find("<svg")
         .and_then(|s| svg[s..].find('>').map(|e| s + e + 1))

@@ -6,8 +6,8 @@ use std::f64::consts::TAU;
 
 use peristalsis_reports::{
     BatchReport, BatchRow, ComparisonReport, ComparisonRun, ControllerReport, ControllerRun,
-    ControllerSweep, Estimate, FitRow, FittedCurve, SimulationReport, SourceKind, SummaryRow,
-    ThesisReference, TrialReport, TrialSummary, WaveMeasures,
+    ControllerSweep, Estimate, FitRow, FittedCurve, GaitBars, GaitSummary, SimulationReport,
+    SourceKind, SummaryRow, ThesisReference, TrialReport, TrialSummary, WaveMeasures,
 };
 
 pub fn fit_row(variant: &str, q_strain: f64, q_slip: f64) -> FitRow {
@@ -71,7 +71,90 @@ pub fn summary(id: &str, n_frames: usize, markers: usize) -> TrialSummary {
         reference: ThesisReference::SecondPrototype,
         confidence: None,
         tracking: None,
-        gait: None,
+        gait: Some(gait_summary(markers)),
+    }
+}
+
+/// A gait of `markers` markers: 10 cycles each, duty 0.6, 30 mm strides, a wave of 6
+/// markers per wavelength running head to tail.
+pub fn gait_summary(markers: usize) -> GaitSummary {
+    use peristalsis_reports::gait::{GaitCycle, GaitMeasures, GaitWave, MarkerGait, Spread};
+    let s = |mean: f64, sd: f64, n: usize| Spread { mean, sd, n };
+    let measures = |n: usize| GaitMeasures {
+        duty_factor: s(0.6, 0.005, n),
+        cycle_time_s: s(1.111, 0.008, n),
+        stride_length_m: s(0.03, 0.0003, n),
+        stance_slip_m: s(0.001, 0.0004, n),
+        swing_speed_mps: s(0.07, 0.0015, n),
+        slip_ratio: s(0.85, 0.002, n),
+    };
+    GaitSummary {
+        settings: "A marker is anchored while its forward speed is below half its swing speed."
+            .into(),
+        complete_cycles: 10 * markers,
+        partial_cycles: 2 * markers,
+        overall: measures(10 * markers),
+        predicted_stride_m: 0.197,
+        fitted_q_slip: vec![("both".into(), 0.3)],
+        wave: GaitWave {
+            lag_s: s(0.185, 0.007, 10 * markers),
+            wave_speed_mps: s(0.1487, 0.006, 10 * markers),
+            wavelength_m: s(0.165, 0.007, 10 * markers),
+            markers_per_wave: s(6.0, 0.24, 10 * markers),
+            direction: "head to tail".into(),
+            design_cycle_time_s: 1.111,
+            design_lag_s: 0.185,
+            design_wave_speed_mps: 0.1485,
+            design_wavelength_m: 0.165,
+            design_markers_per_wave: 6.0,
+        },
+        contact_agreement: 0.98,
+        markers: (1..=markers)
+            .map(|k| MarkerGait {
+                marker: format!("P{k}"),
+                threshold_mps: 0.037,
+                complete_cycles: 10,
+                partial_cycles: 2,
+                measures: measures(10),
+                contact_agreement: 0.98,
+            })
+            .collect(),
+        cycles: (1..=markers)
+            .flat_map(|k| {
+                (0..10).map(move |j| GaitCycle {
+                    marker: format!("P{k}"),
+                    cycle: j,
+                    start_s: 0.25 + j as f64 * 1.111,
+                    cycle_time_s: 1.111,
+                    duty_factor: 0.6,
+                    stride_length_m: 0.03,
+                    stance_slip_m: 0.001,
+                    swing_speed_mps: 0.07,
+                    slip_ratio: 0.85,
+                })
+            })
+            .collect(),
+        commands: None,
+        transport: None,
+    }
+}
+
+/// The stance bars of [`gait_summary`] over `n_frames` frames at 100 fps.
+pub fn gait_bars(n_frames: usize, markers: usize) -> GaitBars {
+    let end = n_frames as f64 / 100.0;
+    GaitBars {
+        markers: (1..=markers).map(|k| format!("P{k}")).collect(),
+        stance_s: (0..markers)
+            .map(|k| {
+                (0..)
+                    .map(|j| 0.25 + k as f64 * 0.185 + j as f64 * 1.111)
+                    .take_while(|&t| t < end)
+                    .map(|t| (t, (t + 0.667).min(end)))
+                    .collect()
+            })
+            .collect(),
+        unknown_s: vec![Vec::new(); markers],
+        time_range_s: (0.0, end),
     }
 }
 
@@ -119,7 +202,7 @@ pub fn trial(id: &str, n_frames: usize, markers: usize) -> TrialReport {
         head_velocity_mps,
         fitted,
         tracking: None,
-        gait_bars: None,
+        gait_bars: Some(gait_bars(n_frames, markers)),
     }
 }
 
@@ -175,6 +258,10 @@ pub fn batch_row(id: &str, q_strain: f64, q_slip: f64, speed_mps: f64) -> BatchR
             body_lengths_per_min: Some(speed_mps * 60.0 / 0.3),
             efficiency: Some(0.7),
             fits,
+            gait: BTreeMap::from([
+                ("gait_duty_factor_mean".to_string(), Some(0.6)),
+                ("gait_stride_length_m_mean".to_string(), Some(0.03)),
+            ]),
             warnings: String::new(),
         },
         report_href: Some(format!("{id}/report.html")),
@@ -233,6 +320,13 @@ fn run(id: &str, kind: SourceKind, speed: f64, cycle: f64) -> ComparisonRun {
             .map(|t| speed + 0.005 * TAU / cycle * (TAU * t / cycle).cos())
             .collect(),
         time_s,
+        gait: BTreeMap::from([
+            ("gait_complete_cycles".to_string(), Some(40.0)),
+            ("gait_duty_factor_mean".to_string(), Some(0.6)),
+            ("gait_duty_factor_sd".to_string(), Some(0.01)),
+            ("gait_stride_length_m_mean".to_string(), Some(speed * cycle)),
+        ]),
+        gait_direction: Some("head_to_tail".into()),
         report_href: Some(format!("../{id}/report.html")),
     }
 }

@@ -83,8 +83,9 @@ fn empty_trial() {
     r.summary.markers.clear();
     let html = trial_html(&r).expect("render");
     assert_valid(&html);
-    // Six plots plus one per-variant panel figure for each of the three variants.
-    assert_eq!(empty_figures(&html).len(), 9);
+    // Six plots, one per-variant panel figure for each of the three variants and the gait
+    // diagram.
+    assert_eq!(empty_figures(&html).len(), 10);
 }
 
 // Guards mismatched lengths (a marker shorter than the time axis) and ragged strain rows.

@@ -5,6 +5,7 @@ mod batch;
 mod browser;
 mod controller;
 mod fixtures;
+mod gait;
 mod hostile;
 mod intervals;
 mod malformed;
