@@ -5,7 +5,8 @@
 # 1. Installs what the tests need when it is missing: Debian's `chromium` (the report
 #    test opens the HTML reports headless), Debian's `ffmpeg` (the video tests) and a venv
 #    with `rerun-sdk==0.36.3` (the `.rrd` files are checked by Rerun's own
-#    `rerun rrd verify`).
+#    `rerun rrd verify`) and `playwright==1.66.1` (the page-width test drives that chromium
+#    with it; no browser is downloaded).
 # 2. Runs `cargo test --workspace --locked`, reusing the build of the README's first
 #    command (same target dir, same features: no second dependency build).
 # 3. Puts `peristalsis` on the PATH with the README's install line (into a temporary
@@ -70,6 +71,14 @@ if [ ! -x "$venv/bin/rerun" ]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet rerun-sdk==0.36.3
 fi
+# The page-width test (tests/browser/fit_page.py) drives Debian's chromium with Playwright
+# for Python: the package only, `playwright install` (a browser download) is not needed.
+if ! "$venv/bin/python" -c 'import playwright' 2>/dev/null; then
+  echo "== installing playwright==1.66.1 into $venv (for the page-width browser test)"
+  "$venv/bin/pip" install --quiet playwright==1.66.1
+fi
+# The tests find the venv where this script put it.
+export PERISTALSIS_VENV="$venv"
 
 # --- 2. the test suite --------------------------------------------------------------
 echo "== cargo test --workspace --locked"

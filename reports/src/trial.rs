@@ -670,10 +670,12 @@ fn motion_table(s: &TrialSummary) -> Table {
         &["measure", "value", s.reference.column_title()],
         "",
     );
+    // Values are numbers with their units and notes (the cycle's source, the rest length's
+    // origin): text that wraps, so the table fits the page.
     for [measure, value, thesis] in crate::markdown::motion_rows(s) {
         t.rows.push(vec![
             Cell::text(measure),
-            Cell::num(value),
+            Cell::text(value),
             Cell::text(thesis),
         ]);
     }
