@@ -1,7 +1,10 @@
 //! Benchmark of issue 2's speed targets, on one core:
 //! - ingest + derive + fit (all four variants and the measured-strain fit) of a 60 s,
 //!   100 fps, 12-marker trial: target < 100 ms median;
-//! - the `.rrd` recording of that trial: target < 200 ms median.
+//! - the `.rrd` recording of that trial: target < 200 ms median;
+//!
+//! and of issue 27's: the gait stage (stance and swing, cycles, body wave) costs at most
+//! 10 % of the analysis, on that trial and on a stance/swing trial of the same size.
 //!
 //! Run: `cargo bench --workspace --profile dev --bench analyze` (the dev profile builds the
 //! workspace crates optimised, see Cargo.toml; a release build is faster still).
@@ -13,7 +16,9 @@ use std::time::{Duration, Instant};
 use peristalsis_ingest::TrialMeta;
 use peristalsis_ingest::winanalyze::{Unit, WriteOptions, write_winanalyze};
 use peristalsis_pipeline::synth::export::{ExportLayout, to_export};
+use peristalsis_pipeline::synth::gait::{StanceSwing, generate_stance_swing};
 use peristalsis_pipeline::synth::{SynthSpec, generate};
+use peristalsis_pipeline::trial::gait::gait_trial;
 use peristalsis_pipeline::trial::{AnalyzeOptions, analyze};
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -33,7 +38,17 @@ fn main() {
         ..AnalyzeOptions::default()
     };
     let (analysis, analyze_times) = time_analyze(&csv, &options, runs);
+    let analyze_ms = median(analyze_times.clone()).as_secs_f64() * 1e3;
     print_stage_breakdown(&csv, &options, runs.min(7));
+    print_gait_cost("continuum trial", &csv, analyze_ms, runs);
+    let gait_csv = write_stance_swing_trial(dir.path());
+    let (_, gait_times) = time_analyze(&gait_csv, &options, runs.min(7));
+    print_gait_cost(
+        "stance/swing trial",
+        &gait_csv,
+        median(gait_times).as_secs_f64() * 1e3,
+        runs,
+    );
     let rrd_times = time_recording(&analysis, dir.path(), runs);
     let clip = analysis
         .fits
@@ -59,14 +74,28 @@ fn main() {
 /// The benchmark trial (60 s, 100 fps, 12 markers, the fixture's truth) as a WINanalyze
 /// CSV with its sidecar in `dir`; returns the CSV's path and size in bytes.
 fn write_bench_trial(dir: &Path) -> (PathBuf, usize) {
-    let mut meta = TrialMeta::default();
-    meta.robot.segment_rest_length_m = Some(0.0275);
     let spec = SynthSpec {
-        meta: meta.clone(),
         q_strain: 0.54,
         q_slip: 0.09,
         eps_floor: Some(0.35),
         cam_phase_rad: 0.7,
+        seed: 42,
+        ..bench_spec()
+    };
+    write_trial(dir, "bench", &spec, &generate(&spec))
+}
+
+/// The sampling, noise and dropouts of the benchmark trials: Table 1's robot with the design
+/// rest length, 60 s at 100 fps, 12 markers, 0.5 mm noise, four dropouts of 5 frames.
+fn bench_spec() -> SynthSpec {
+    let mut meta = TrialMeta::default();
+    meta.robot.segment_rest_length_m = Some(0.0275);
+    SynthSpec {
+        meta,
+        q_strain: 0.0,
+        q_slip: 0.0,
+        eps_floor: None,
+        cam_phase_rad: 0.0,
         noise_sigma_m: 0.0005,
         noise_ar1: 0.0,
         frame_rate_hz: 100.0,
@@ -75,27 +104,74 @@ fn write_bench_trial(dir: &Path) -> (PathBuf, usize) {
         dropout_frames: 5,
         n_markers: 12,
         start_x_m: 1.0,
-        seed: 42,
-    };
-    let trial = generate(&spec);
-    let layout = ExportLayout {
+        seed: 0,
+    }
+}
+
+/// Writes `trial` as `<dir>/<name>.csv` with its sidecar; the CSV's path and size in bytes.
+fn write_trial(
+    dir: &Path,
+    name: &str,
+    spec: &SynthSpec,
+    trial: &peristalsis_pipeline::synth::SynthTrial,
+) -> (PathBuf, usize) {
+    let csv = dir.join(format!("{name}.csv"));
+    let bytes = write_winanalyze(&to_export(trial, &bench_layout()), &WriteOptions::default());
+    std::fs::write(&csv, &bytes).expect("write csv");
+    std::fs::write(
+        dir.join(format!("{name}.toml")),
+        toml::to_string(&spec.meta).expect("toml"),
+    )
+    .expect("write toml");
+    (csv, bytes.len())
+}
+
+/// The export layout of the benchmark trials: mm, time column, 100 fps.
+fn bench_layout() -> ExportLayout {
+    ExportLayout {
         unit: Unit::Mm,
         per_metre: 1000.0,
         x_sign: 1.0,
         with_time: true,
         frame_rate_hz: 100.0,
         title: "bench".into(),
+    }
+}
+
+/// A 60 s, 100 fps, 12-marker stance/swing trial (`synth --stance-swing` defaults, four
+/// dropouts) as a CSV with its sidecar in `dir`; returns the CSV's path.
+fn write_stance_swing_trial(dir: &Path) -> PathBuf {
+    let spec = SynthSpec {
+        seed: 43,
+        ..bench_spec()
     };
-    let export = to_export(&trial, &layout);
-    let csv = dir.join("bench.csv");
-    let bytes = write_winanalyze(&export, &WriteOptions::default());
-    std::fs::write(&csv, &bytes).expect("write csv");
-    std::fs::write(
-        dir.join("bench.toml"),
-        toml::to_string(&meta).expect("toml"),
+    let trial = generate_stance_swing(&spec, &StanceSwing::default());
+    write_trial(dir, "walk", &spec, &trial).0
+}
+
+/// The gait stage alone (median of `runs` on one derived trial) against the median of the
+/// whole analysis, `analyze_ms`: issue 27's target is at most 10 %.
+fn print_gait_cost(what: &str, csv: &Path, analyze_ms: f64, runs: usize) {
+    let trial = peristalsis_ingest::load_trial(csv, None).expect("load");
+    let derived = peristalsis_pipeline::trial::derive::derive(
+        &trial.tracks,
+        &trial.meta,
+        &Default::default(),
     )
-    .expect("write toml");
-    (csv, bytes.len())
+    .expect("derive");
+    let mut times = Vec::with_capacity(runs);
+    let mut cycles = 0;
+    for _ in 0..runs {
+        let start = Instant::now();
+        let gait = gait_trial(&trial, &derived).expect("gait");
+        times.push(start.elapsed());
+        cycles = gait.cycles.len();
+    }
+    let gait_ms = median(times).as_secs_f64() * 1e3;
+    println!(
+        "gait stage ({what}, {cycles} cycles): median {gait_ms:.2} ms = {:.1} % of the analysis ({analyze_ms:.1} ms); target <= 10 %",
+        100.0 * gait_ms / analyze_ms
+    );
 }
 
 /// `runs` whole analyses (ingest + derive + fit); the last analysis and every time.

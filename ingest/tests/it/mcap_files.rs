@@ -690,3 +690,101 @@ proptest! {
         }
     }
 }
+
+// Guards the signal topics against another implementation: mcap-python wrote actuator
+// commands as ROS 2 `Float64MultiArray` JSON (`data`, no timestamp: the log time) and power
+// as `{"value": W}`, with the record naming both topics written after the messages. The
+// loaded trial's commands and power are the script's values at its times (`null` is NaN),
+// found although the record came last (a second pass), and the record's mass is read.
+#[test]
+fn python_signal_topics_are_read() {
+    let path = python_fixture("signals.mcap");
+    let expected: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(python_fixture("signals.expected.json")).unwrap(),
+    )
+    .unwrap();
+    let numbers = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let same = |a: &[f64], b: &[f64]| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()))
+    };
+    let trial = load_trial(&path, None).unwrap();
+    assert_eq!(trial.meta.robot.mass_kg, Some(1.25));
+    assert_eq!(
+        trial.meta.gait.command_topic.as_deref(),
+        Some("/actuators/command")
+    );
+    let signals = trial.signals.expect("signals");
+    let command = signals.command.expect("command topic");
+    assert!(same(&command.time_s, &numbers(&expected["command_time_s"])));
+    let rows = expected["command"].as_array().unwrap();
+    assert_eq!(command.values.len(), 12);
+    for (a, column) in command.values.iter().enumerate() {
+        let want: Vec<f64> = rows.iter().map(|r| numbers(r)[a]).collect();
+        assert!(same(column, &want), "actuator {a}");
+    }
+    assert!(command.values[4][30].is_nan(), "null is a missing value");
+    let power = signals.power.expect("power topic");
+    assert!(same(&power.time_s, &numbers(&expected["power_time_s"])));
+    assert!(same(&power.values[0], &numbers(&expected["power_w"])));
+}
+
+// Guards the errors of a signal topic: a message that is neither a command nor a power sample
+// names the file, topic, schema and message number and says what was expected; the same
+// file read without the topic ignores the channel.
+#[test]
+fn bad_signal_message_is_an_error_naming_it() {
+    let mut writer = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+    let schema = writer
+        .add_schema(
+            MARKER_FRAME_SCHEMA,
+            "jsonschema",
+            mcap_io::MARKER_FRAME_JSON_SCHEMA.as_bytes(),
+        )
+        .unwrap();
+    let markers = writer
+        .add_channel(schema, "/markers", "json", &BTreeMap::new())
+        .unwrap();
+    let cmd_schema = writer.add_schema("x.Volts", "jsonschema", b"{}").unwrap();
+    let cmd = writer
+        .add_channel(cmd_schema, "/cmd", "json", &BTreeMap::new())
+        .unwrap();
+    let header = |channel_id: u16, ns: u64| mcap::records::MessageHeader {
+        channel_id,
+        sequence: 0,
+        log_time: ns,
+        publish_time: ns,
+    };
+    for f in 0..3u64 {
+        let body = format!(
+            r#"{{"timestamp":{{"sec":0,"nsec":{}}},"frame":{f},"unit":"mm","markers":[{{"name":"a","x":1,"y":2}},{{"name":"b","x":0,"y":2}},{{"name":"c","x":-1,"y":2}}]}}"#,
+            f * 10_000_000
+        );
+        writer
+            .write_to_known_channel(&header(markers, f * 10_000_000), body.as_bytes())
+            .unwrap();
+    }
+    writer
+        .write_to_known_channel(&header(cmd, 5), br#"{"volts": [1, 2]}"#)
+        .unwrap();
+    writer.finish().unwrap();
+    let bytes = writer.into_inner().into_inner();
+    let options = McapReadOptions {
+        signal_topics: vec!["/cmd".into()],
+        ..McapReadOptions::default()
+    };
+    let e = read_bytes(&bytes, &options).unwrap_err().to_string();
+    for part in ["mem.mcap", "/cmd", "x.Volts", "`values`", "`power_w`"] {
+        assert!(e.contains(part), "{part} missing from: {e}");
+    }
+    let plain = read_bytes(&bytes, &McapReadOptions::default()).unwrap();
+    assert!(plain.signals.is_empty());
+}

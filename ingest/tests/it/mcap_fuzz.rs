@@ -1,6 +1,7 @@
 //! Hostile MCAP files (issue 13 item 3): mutations of valid files of every layout (ours and
-//! the Python-written ones) never panic, abort or allocate beyond the file; damage is an
-//! error naming the file and, for container damage, the byte offset.
+//! the Python-written ones, with signal topics too, read as such) never panic, abort or
+//! allocate beyond the file; damage is an error naming the file and, for container damage,
+//! the byte offset.
 //!
 //! An abort (a failed huge allocation) kills this test binary, so it fails the run too.
 
@@ -26,11 +27,51 @@ fn base_files() -> Vec<(String, Vec<u8>)> {
         "point3_per_marker",
         "points_annotation",
         "no_markers",
+        "signals",
     ] {
         let bytes = std::fs::read(python_fixture(&format!("{name}.mcap"))).unwrap();
         files.push((format!("python/{name}"), bytes));
     }
+    files.push(("signal topics".into(), with_signals()));
     files
+}
+
+/// The topics the fuzzed reads take as signals (the `synth` ones and the Python fixture's).
+const SIGNAL_TOPICS: [&str; 3] = ["/actuators/command", "/power", "/battery/power"];
+
+/// A small trial with a command and a power topic, as `synth --stance-swing` writes them.
+fn with_signals() -> Vec<u8> {
+    use mcap_io::{SignalKind, SignalTopic};
+    let table = small_table(60);
+    let time_s: Vec<f64> = (0..30).map(|i| f64::from(i) * 0.02).collect();
+    let topics = [
+        SignalTopic {
+            topic: "/actuators/command".into(),
+            kind: SignalKind::Command,
+            time_s: time_s.clone(),
+            values: time_s
+                .iter()
+                .map(|t| vec![t.cos(), f64::NAN, 0.5])
+                .collect(),
+        },
+        SignalTopic {
+            topic: "/power".into(),
+            kind: SignalKind::Power,
+            time_s: time_s.clone(),
+            values: time_s.iter().map(|t| vec![4.0 + t]).collect(),
+        },
+    ];
+    mcap_io::write_mcap_with_signals(
+        std::io::Cursor::new(Vec::new()),
+        std::path::Path::new("mem.mcap"),
+        &table,
+        None,
+        None,
+        &Default::default(),
+        &topics,
+    )
+    .unwrap()
+    .into_inner()
 }
 
 /// Offsets of the length fields of the top-level records (opcode at `o`, u64 length at
@@ -59,6 +100,7 @@ fn read_both(bytes: &[u8]) -> Result<bool, TestCaseError> {
     for salvage in [false, true] {
         let options = McapReadOptions {
             salvage,
+            signal_topics: SIGNAL_TOPICS.iter().map(|t| (*t).to_owned()).collect(),
             ..McapReadOptions::default()
         };
         if let Err(e) = read_bytes(bytes, &options) {
