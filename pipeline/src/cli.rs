@@ -52,12 +52,14 @@ Exit codes: 0 ok, 2 bad input or usage."
     Inspect(InspectArgs),
     /// Analyze every trial of an archive, in parallel and incrementally.
     #[command(
-        after_help = "Example:\n  peristalsis batch archive/ --out results/ --jobs 2\n  peristalsis batch archive/ --out results/shard-3 --shard 3/8   # one Slurm array task\n\n\
+        after_help = "Example:\n  peristalsis batch archive/ --out results/ --jobs 2\n  peristalsis batch archive/ --out results/shard-3 --shard 3/8   # one Slurm array task\n  peristalsis batch fixtures/ --out results/ --baseline ci/baseline --junit junit.xml  # CI\n\n\
 Writes <out>/<trial>/... for every trial, <out>/manifest.json and <out>/summary.{parquet,csv,md}.\n\
-Exit codes: 0 all trials ok, 1 some trial failed (listed at the end), 2 bad usage."
+Exit codes: 0 all trials ok, 1 some trial failed (listed at the end), 2 bad usage;\n\
+with --baseline the diff's: 0 nothing moved, 1 something moved, 2 bad input."
     )]
     Batch(BatchArgs),
-    /// Batch summaries: `merge` joins shard outputs into one summary.
+    /// Batch summaries: `diff` compares one with an accepted baseline, `merge` joins shard
+    /// outputs into one summary.
     #[command(subcommand)]
     Summary(SummaryCommand),
     /// Convert between WINanalyze CSV, MCAP and the canonical tracks Parquet.
@@ -143,6 +145,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Track(args) => commands::track::run(&args),
         Command::Inspect(args) => commands::inspect::run(&args),
         Command::Batch(args) => commands::batch::run(&args),
+        Command::Summary(SummaryCommand::Diff(args)) => commands::diff::run(&args),
         Command::Summary(SummaryCommand::Merge { dirs, out }) => {
             commands::batch::merge(&dirs, &out)
         }

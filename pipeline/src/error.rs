@@ -19,6 +19,10 @@ pub enum PipelineError {
     /// An output could not be written (exit code 1).
     #[error("{path}: cannot write: {message}")]
     Output { path: PathBuf, message: String },
+    /// Results moved against their baseline (`summary diff`, `batch --baseline`; exit
+    /// code 1).
+    #[error("{0}")]
+    Moved(String),
 }
 
 impl PipelineError {
@@ -26,7 +30,9 @@ impl PipelineError {
     pub fn exit_code(&self) -> u8 {
         match self {
             PipelineError::Ingest(_) | PipelineError::Usage(_) => 2,
-            PipelineError::Analysis { .. } | PipelineError::Output { .. } => 1,
+            PipelineError::Analysis { .. }
+            | PipelineError::Output { .. }
+            | PipelineError::Moved(_) => 1,
         }
     }
 }

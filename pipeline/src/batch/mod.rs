@@ -27,6 +27,7 @@ use crate::error::PipelineError;
 use crate::output;
 use crate::trial::{self as analyze, AnalyzeOptions};
 
+pub mod diff;
 pub mod discover;
 pub mod manifest;
 pub mod report;

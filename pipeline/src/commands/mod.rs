@@ -7,6 +7,7 @@ pub mod batch;
 pub mod compare;
 pub mod controller;
 pub mod convert;
+pub mod diff;
 pub mod inspect;
 pub mod open;
 pub mod reproduce;

@@ -4,6 +4,7 @@ mod analyze;
 mod batch;
 mod browser;
 mod controller;
+mod diff;
 mod fixtures;
 mod hostile;
 mod intervals;
