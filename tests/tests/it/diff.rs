@@ -1,7 +1,8 @@
 //! Guards `peristalsis summary diff` and `batch --baseline`: an unchanged re-run passes; a
 //! changed, a removed and an added trial fail by name in the table and in the JUnit file
 //! (read by Python's xml.etree, an independent parser); tolerances flip the verdict; bad
-//! input exits 2; hostile summaries never panic and never forge markup or annotations.
+//! input exits 2; summaries pyarrow wrote are read; hostile summaries never panic and never
+//! forge markup or annotations.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -630,6 +631,74 @@ fn hostile_ids_are_escaped_everywhere() {
         step.contains("| run1 | trial | ok | - | missing |"),
         "{step}"
     );
+}
+
+/// Summaries written by another Parquet implementation (pyarrow, as a lab editing its
+/// baseline in Python would) in the layouts it can write (data pages V1 and V2, dictionary
+/// or plain, one row group per trial, pages of one value, five codecs) pass the page check
+/// and read as the same summary; a moved value in them is found.
+#[test]
+fn summaries_written_by_pyarrow_are_read() {
+    const SCRIPT: &str = r#"
+import sys, pyarrow as pa, pyarrow.compute as pc, pyarrow.parquet as pq, pathlib
+t = pq.read_table(sys.argv[1])
+col = "both_clip_q_slip"
+moved = t.set_column(t.schema.get_field_index(col), col,
+    pa.array([v + 1.0 if i == 0 else v for i, v in enumerate(t[col].to_pylist())]))
+layouts = {
+    "v1-dictionary-snappy": {},
+    "v2-zstd": dict(data_page_version="2.0", compression="zstd"),
+    "plain-gzip-row-group-per-trial": dict(use_dictionary=False, compression="gzip", row_group_size=1),
+    "v2-one-value-pages": dict(data_page_version="2.0", data_page_size=1, write_batch_size=1, compression="none"),
+    "brotli-no-statistics": dict(compression="brotli", write_statistics=False),
+    "lz4": dict(compression="lz4"),
+}
+for name, options in layouts.items():
+    for kind, table in (("same", t), ("moved", moved)):
+        out = pathlib.Path(sys.argv[2]) / kind / name
+        out.mkdir(parents=True)
+        pq.write_table(table, out / "summary.parquet", **options)
+"#;
+    let work = tempfile::tempdir().expect("tmp");
+    let work = work.path();
+    let (_, base) = baseline(work);
+    let written = work.join("pyarrow");
+    let o = Command::new(python())
+        .args(["-c", SCRIPT, s(&base.join("summary.parquet")), s(&written)])
+        .output()
+        .expect("python3 with pyarrow (the venv of tests/run.sh has it)");
+    assert!(o.status.success(), "pyarrow: {}", stderr(&o));
+    let layouts: Vec<PathBuf> = std::fs::read_dir(written.join("same"))
+        .expect("layouts")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    assert_eq!(layouts.len(), 6);
+    for same in layouts {
+        let o = diff(work, &base, &same, &[]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}: {}{}",
+            same.display(),
+            stdout(&o),
+            stderr(&o)
+        );
+        let moved = written.join("moved").join(same.file_name().expect("name"));
+        let o = diff(work, &base, &moved, &[]);
+        assert_eq!(
+            o.status.code(),
+            Some(1),
+            "{}: {}",
+            moved.display(),
+            stderr(&o)
+        );
+        assert_eq!(
+            table_rows(&stdout(&o)),
+            [("run1".to_string(), "both_clip_q_slip".to_string())],
+            "{}",
+            moved.display()
+        );
+    }
 }
 
 /// Damaged summaries (truncated, bytes flipped: a deterministic mutation fuzz of a real
