@@ -74,6 +74,7 @@ for c in analyze track inspect batch convert open synth simulate compare reprodu
   step "help-$c" "$c" --help
 done
 step help-summary-merge summary merge --help
+step help-summary-diff summary diff --help
 step help-controller-run controller run --help
 step help-controller-sweep controller sweep --help
 
@@ -179,6 +180,13 @@ step batch-shard-1 batch archive --out "$(o batch-shard-1)" --shard 1/2 --no-rrd
   --jobs 1
 s1=out/$(printf '%03d' $((n - 1)))-batch-shard-1
 step batch-summary-merge summary merge "$s0" "$s1" --out "$(o batch-summary-merge)"
+# The merged summary against the whole batch (exit 0), one shard against it (exit 1: the
+# other shard's trials are missing), and a batch with the whole one as its baseline.
+step summary-diff summary diff "$b" "out/$(printf '%03d' $((n - 1)))-batch-summary-merge" \
+  --junit "$(o summary-diff)/junit.xml"
+step summary-diff-shard summary diff "$b" "$s0" --junit "$(o summary-diff-shard)/junit.xml"
+step batch-baseline batch archive --out "$(o batch-baseline)" --no-rrd --no-report \
+  --baseline "$b" --junit "$(o batch-baseline)/junit.xml"
 # --jobs 1: with two trials of one trial_id the one loaded first wins its folder, so in
 # parallel which of them fails depends on thread timing (a nondeterminism; README.md).
 step batch-bad batch archive-bad --out "$(o batch-bad)" --jobs 1 --no-rrd --no-report
