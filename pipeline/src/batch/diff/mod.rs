@@ -299,7 +299,12 @@ fn fields(base: &SummaryTable, tolerances: &[ToleranceSpec]) -> Result<Vec<Field
         .collect();
     for spec in tolerances {
         let mut named = 0;
+        let wildcard = spec.pattern.contains('*');
         for field in fields.iter_mut().filter(|f| spec.matches(&f.name)) {
+            // A pattern passes over text fields; a text field named exactly is an error.
+            if field.kind == FieldKind::Text && wildcard {
+                continue;
+            }
             if field.kind == FieldKind::Text {
                 return Err(PipelineError::Usage(format!(
                     "--tolerance {spec}: `{}` is a text field, compared exactly",
